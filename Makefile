@@ -1,0 +1,34 @@
+# Two entry points for a fresh clone: `make validate` and `make test` (Python 3.11+ and make only).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+export EXUDYN_NO_USER_SETTINGS := 1
+export MPLBACKEND := Agg
+
+.PHONY: validate test test-long bench golden clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+validate: $(STAMP)
+	$(PY) -m harness validate
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-long: $(STAMP)
+	$(PY) -m pytest -q --long
+
+bench: $(STAMP)
+	for b in benches/bench_*.py; do $(PY) $$b || exit 1; done
+
+golden: $(STAMP)
+	$(PY) -m harness golden
+
+clean:
+	rm -rf $(VENV) logs/*/ .pytest_cache

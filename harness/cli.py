@@ -1,0 +1,60 @@
+"""`python -m harness COMMAND`: one module per command, each with add_arguments() and run()."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+os.environ.setdefault("EXUDYN_NO_USER_SETTINGS", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from plants.beam import InputError  # noqa: E402
+
+# command -> (module, one-line help)
+COMMANDS = {
+    "modes": ("harness.modes_cmd", "natural frequencies of the beam (FE, Exudyn or MuJoCo) and the paper's Table 1"),
+    "gains": ("harness.gains_cmd", "observer and LQR gains of a scheme, with the 6-mode closed-loop poles"),
+    "paper": ("harness.paper", "reproduce the paper's simulation (Figures 4-12) with a markdown summary"),
+    "run": ("harness.run_cmd", "one closed-loop run: a plant against a controller scheme, recorded to .rrd"),
+    "validate": ("harness.validate", "the main job: every plant x scheme x damping, agreement report"),
+    "sweep": ("harness.sweep", "spin-rate and model-mismatch sweeps on Dask, stability maps"),
+    "golden": ("harness.golden", "regenerate tests/golden/ from `validate --quick` after an intended change"),
+}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports bad input as one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
+    """All commands with their help; only the selected command's module is imported."""
+    parser = OneLineParser(prog="python -m harness", description="Rotating-beam active vibration control, validated across simulators.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    for name, (module, help_text) in COMMANDS.items():
+        command = sub.add_parser(name, help=help_text, description=help_text)
+        command.set_defaults(module=module)
+        if name == selected:
+            importlib.import_module(module).add_arguments(command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(next((a for a in argv if a in COMMANDS), None))
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(importlib.import_module(args.module).run(args) or 0)
+    except InputError as error:
+        print(f"python -m harness {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"python -m harness {args.command}: interrupted; results written so far are kept", file=sys.stderr)
+        return 130

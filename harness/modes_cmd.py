@@ -1,0 +1,98 @@
+"""`python -m harness modes`: natural frequencies, nondimensional, bending and axial told apart."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from harness.options import add_beam_arguments, beam_from_args, check_elements, is_default_beam, spin_from_args
+from plants.beam import InputError
+from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
+
+PLANTS = ("fe", "exudyn", "mujoco")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(PLANTS)} (default fe)")
+    add_beam_arguments(parser)
+    parser.add_argument("--axial", action=argparse.BooleanOptionalAction, default=True, help="keep the axial DOFs (FE only; default on)")
+    parser.add_argument("--count", type=int, default=10, help="bending modes to list (default 10)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def frequencies(args: argparse.Namespace) -> dict:
+    beam = beam_from_args(args)
+    spin = spin_from_args(beam, args)
+    check_elements(args.elements)
+    if args.plant not in PLANTS:
+        raise InputError(f"--plant must be one of {', '.join(PLANTS)}, got {args.plant!r}")
+    if args.count < 1:
+        raise InputError(f"--count must be an integer >= 1, got {args.count}")
+    if args.plant == "fe":
+        from plants.fe_model import natural_frequencies
+
+        bending, axial = natural_frequencies(beam, spin.omega, elements=args.elements, axial=args.axial, count=args.count)
+        axial_flag = args.axial
+    else:
+        from plants.protocol import PlantSpec
+
+        spec = PlantSpec(beam=beam, spin=spin)
+        if args.plant == "exudyn":
+            from plants.exudyn_plant import modes
+        else:
+            from plants.mujoco_plant import modes
+        result = modes(spec, args.count)
+        bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
+        axial_flag = args.plant == "exudyn"
+    scale = beam.frequency_scale
+    omega = bending * scale
+    return {
+        "plant": args.plant,
+        "lambda": bending.tolist(),
+        "axial_lambda": axial.tolist(),
+        "omega_rad_s": omega.tolist(),
+        "hz": (omega / (2 * np.pi)).tolist(),
+        "eta": spin.omega / scale,
+        "omega_spin_rad_s": spin.omega,
+        "elements": args.elements,
+        "plane": beam.plane,
+        "axial": axial_flag,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    result = frequencies(args)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(
+        f"{result['plant']} model, {result['plane']} bending, {result['elements']} elements, "
+        f"axial DOFs {'on' if result['axial'] else 'off'}, eta = {result['eta']:.4f} "
+        f"(Omega = {result['omega_spin_rad_s']:.2f} rad/s, {result['omega_spin_rad_s'] * 30 / np.pi:.0f} rpm)"
+    )
+    beam = beam_from_args(args)
+    paper = None
+    if is_default_beam(beam.with_plane("inplane")) and abs(result["eta"]) < 1e-12:
+        paper = ("Table 1, eta = 0", TABLE1_ETA0)
+    elif is_default_beam(beam.with_plane("inplane")) and abs(result["eta"] - 3.0) < 1e-9:
+        paper = ("Table 1, eta = 3", TABLE1_ETA3)
+    header = f"{'mode':>4} {'lambda':>11} {'omega [rad/s]':>14} {'f [Hz]':>11}"
+    if paper:
+        header += f" {paper[0]:>17} {'difference':>11}"
+    print(header)
+    for k, (lam, om, hz) in enumerate(zip(result["lambda"], result["omega_rad_s"], result["hz"])):
+        line = f"{k + 1:>4} {lam:>11.4f} {om:>14.2f} {hz:>11.2f}"
+        if paper and k < len(paper[1]):
+            line += f" {paper[1][k]:>17.4f} {lam - paper[1][k]:>+11.4f}"
+        print(line)
+    if result["axial_lambda"]:
+        print("axial modes (not counted): " + ", ".join(f"{a:.2f}" for a in result["axial_lambda"][:3]))
+    if paper and paper[1] is TABLE1_ETA3:
+        print(
+            "note: the paper's rotating column matches flapwise stiffening without spin softening for modes 3-10;\n"
+            "      its mode 1 (4.6488) is not in-plane physics, which gives the lower value above "
+            "(compare --plane flapwise)."
+        )
+    return 0

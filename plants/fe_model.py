@@ -1,0 +1,275 @@
+"""In-house finite-element model of the rotating beam (paper sections 2.1-2.3).
+
+Planar Euler-Bernoulli elements: cubic Hermite bending DOFs (w, w') and a linear axial DOF u
+per node, consistent mass. Element matrices are small pure functions; ``assemble`` scatters
+them. Equation numbers refer to the paper in ../shared/paper/.
+
+Linearised about the centrifugally stretched state at constant spin Omega (eqs. 12-13):
+    M e'' + (G + D_e) e' + (K_e + K_r - Omega^2 M_s) e = Q
+with K_r the geometric stiffness of the exact centrifugal axial force P(x) (eq. 10),
+M_s the spin-softening mass (all in-plane DOFs; axial only for flapwise bending) and
+G = 2 Omega S~^T the skew Coriolis matrix coupling axial and in-plane transverse motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg
+
+from plants.beam import Beam, InputError
+
+# 4-point Gauss-Legendre on [0, 1]: exact to degree 7 (P(x) N' N' is degree 6).
+_GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(4)
+_GAUSS_S = 0.5 * (_GAUSS_S + 1.0)
+_GAUSS_W = 0.5 * _GAUSS_W
+
+
+def hermite_shape(s: np.ndarray, l: float) -> np.ndarray:
+    """Cubic Hermite shape functions for (w1, w1', w2, w2') at s = x/l; shape (len(s), 4)."""
+    s = np.atleast_1d(s)
+    return np.stack([1 - 3 * s**2 + 2 * s**3, l * (s - 2 * s**2 + s**3), 3 * s**2 - 2 * s**3, l * (-(s**2) + s**3)], -1)
+
+
+def hermite_shape_dx(s: np.ndarray, l: float) -> np.ndarray:
+    """d/dx of the Hermite shape functions; shape (len(s), 4)."""
+    s = np.atleast_1d(s)
+    return np.stack([(-6 * s + 6 * s**2) / l, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / l, -2 * s + 3 * s**2], -1)
+
+
+def bending_stiffness(EI: float, l: float) -> np.ndarray:
+    """K_l for (w1, w1', w2, w2'): linear bending stiffness (eq. 8, second term)."""
+    return EI / l**3 * np.array(
+        [[12, 6 * l, -12, 6 * l], [6 * l, 4 * l**2, -6 * l, 2 * l**2], [-12, -6 * l, 12, -6 * l], [6 * l, 2 * l**2, -6 * l, 4 * l**2]]
+    )
+
+
+def bending_mass(rho_A: float, l: float) -> np.ndarray:
+    """Consistent transverse mass for (w1, w1', w2, w2')."""
+    return rho_A * l / 420 * np.array(
+        [
+            [156, 22 * l, 54, -13 * l],
+            [22 * l, 4 * l**2, 13 * l, -3 * l**2],
+            [54, 13 * l, 156, -22 * l],
+            [-13 * l, -3 * l**2, -22 * l, 4 * l**2],
+        ]
+    )
+
+
+def geometric_stiffness(axial_force: np.ndarray, l: float) -> np.ndarray:
+    """K_r = int P(x) N'^T N' dx (eq. 10), P sampled at the element's Gauss points."""
+    dN = hermite_shape_dx(_GAUSS_S, l)
+    return l * np.einsum("g,g,gi,gj->ij", _GAUSS_W, axial_force, dN, dN)
+
+
+def bar_stiffness(EA: float, l: float) -> np.ndarray:
+    """Linear axial stiffness for (u1, u2) (eq. 8, first term)."""
+    return EA / l * np.array([[1.0, -1.0], [-1.0, 1.0]])
+
+
+def bar_mass(rho_A: float, l: float) -> np.ndarray:
+    """Consistent axial mass for (u1, u2)."""
+    return rho_A * l / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
+
+
+def axial_transverse_coupling(rho_A: float, l: float) -> np.ndarray:
+    """S~ = rho A int N_u^T N_w dx, (u1, u2) x (w1, w1', w2, w2'): the Coriolis coupling (eq. 5)."""
+    Nu = np.stack([1 - _GAUSS_S, _GAUSS_S], -1)
+    Nw = hermite_shape(_GAUSS_S, l)
+    return rho_A * l * np.einsum("g,gi,gj->ij", _GAUSS_W, Nu, Nw)
+
+
+def centrifugal_force(beam: Beam, omega: float, x: np.ndarray) -> np.ndarray:
+    """Exact axial force P(x) = rho A Omega^2 (r (L - x) + (L^2 - x^2) / 2)."""
+    L, r = beam.length, beam.hub_radius
+    return beam.rho_A * omega**2 * (r * (L - x) + (L**2 - x**2) / 2)
+
+
+@dataclass(frozen=True)
+class FEModel:
+    """Assembled matrices on the free DOFs (the clamp node removed) and their DOF map."""
+
+    beam: Beam
+    omega: float
+    elements: int
+    axial: bool
+    node_x: np.ndarray
+    M: np.ndarray  # consistent mass
+    K: np.ndarray  # K_e + K_r - Omega^2 M_s (eq. 12)
+    G: np.ndarray  # gyroscopic 2 Omega S~^T, skew-symmetric
+    K_elastic: np.ndarray  # K_l
+    w_dofs: np.ndarray  # index of w at free nodes 1..N
+    slope_dofs: np.ndarray
+    u_dofs: np.ndarray  # empty without axial DOFs
+
+    @property
+    def plane(self) -> str:
+        return self.beam.plane
+
+    @property
+    def size(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def transverse_dofs(self) -> np.ndarray:
+        return np.sort(np.concatenate([self.w_dofs, self.slope_dofs]))
+
+    def transverse_mass(self) -> np.ndarray:
+        """Mass on (w, w') of the free nodes, ordered [w1, w1', w2, w2', ...]."""
+        t = self.transverse_dofs
+        return self.M[np.ix_(t, t)]
+
+    def point_vector(self, x: float, *, slope: bool = False) -> np.ndarray:
+        """Consistent vector b with b . e = w(x) (or w'(x) with ``slope``): a unit transverse
+        force at x, or a displacement sensor there."""
+        L = self.beam.length
+        if not (0.0 <= x <= L * (1 + 1e-12)):
+            raise InputError(f"position x = {x!r} m lies outside the beam [0, {L:g}] m")
+        h = L / self.elements
+        e = min(int(x / h), self.elements - 1)
+        N = (hermite_shape_dx if slope else hermite_shape)(np.array([x / h - e]), h)[0]
+        b = np.zeros(self.size)
+        for local, node in ((0, e), (2, e + 1)):
+            if node == 0:  # clamped DOFs carry no generalised force
+                continue
+            b[self.w_dofs[node - 1]] += N[local]
+            b[self.slope_dofs[node - 1]] += N[local + 1]
+        return b
+
+
+def assemble(beam: Beam, omega: float, elements: int = 12, *, axial: bool = True) -> FEModel:
+    """Assemble the rotating-beam matrices for ``elements`` equal elements."""
+    if not (isinstance(elements, (int, np.integer)) and elements >= 1):
+        raise InputError(f"element count must be an integer >= 1, got {elements!r}")
+    if not (np.isfinite(omega) and omega >= 0):
+        raise InputError(f"spin rate must be a finite number >= 0 rad/s, got {omega!r}")
+    n_nodes = elements + 1
+    l = beam.length / elements
+    node_x = np.linspace(0.0, beam.length, n_nodes)
+    per_node = 3 if axial else 2  # [u, w, w'] or [w, w']
+    off_w = 1 if axial else 0
+    size = n_nodes * per_node
+
+    e = np.arange(elements)
+    w_idx = np.stack([e * per_node + off_w, e * per_node + off_w + 1, (e + 1) * per_node + off_w, (e + 1) * per_node + off_w + 1], -1)
+    u_idx = np.stack([e * per_node, (e + 1) * per_node], -1)
+
+    P = centrifugal_force(beam, omega, node_x[e][:, None] + l * _GAUSS_S[None, :])
+    Kl_w = bending_stiffness(beam.EI, l)
+    Mw = bending_mass(beam.rho_A, l)
+    Kr = np.stack([geometric_stiffness(Pe, l) for Pe in P])
+
+    M = np.zeros((size, size))
+    K_elastic = np.zeros((size, size))
+    K_geometric = np.zeros((size, size))
+    S = np.zeros((size, size))
+    _scatter(M, w_idx, w_idx, np.broadcast_to(Mw, (elements, 4, 4)))
+    _scatter(K_elastic, w_idx, w_idx, np.broadcast_to(Kl_w, (elements, 4, 4)))
+    _scatter(K_geometric, w_idx, w_idx, Kr)
+    if axial:
+        _scatter(M, u_idx, u_idx, np.broadcast_to(bar_mass(beam.rho_A, l), (elements, 2, 2)))
+        _scatter(K_elastic, u_idx, u_idx, np.broadcast_to(bar_stiffness(beam.EA, l), (elements, 2, 2)))
+        _scatter(S, u_idx, w_idx, np.broadcast_to(axial_transverse_coupling(beam.rho_A, l), (elements, 2, 4)))
+
+    # Spin softening: every DOF moving in the plane of rotation (eq. 12); flapwise w is out of it.
+    in_plane = np.zeros(size, bool)
+    if axial:
+        in_plane[u_idx.ravel()] = True
+    if beam.plane == "inplane":
+        in_plane[w_idx.ravel()] = True
+    M_soft = M * np.outer(in_plane, in_plane)
+    # Coriolis: from T = 1/2 rho A int (u' - Omega w)^2 + (w' + Omega (r + x + u))^2 dx,
+    # G[u, w] = -2 Omega S~, G[w, u] = +2 Omega S~^T (in-plane only).
+    G = np.zeros((size, size))
+    if axial and beam.plane == "inplane":
+        G = 2 * omega * (S.T - S)
+
+    free = np.arange(per_node, size)  # node 0 clamped: u = w = w' = 0
+    sub = np.ix_(free, free)
+    K = K_elastic + K_geometric - omega**2 * M_soft
+    free_nodes = np.arange(1, n_nodes)
+    w_dofs = free_nodes * per_node + off_w - per_node
+    return FEModel(
+        beam=beam,
+        omega=float(omega),
+        elements=int(elements),
+        axial=axial,
+        node_x=node_x,
+        M=M[sub],
+        K=K[sub],
+        G=G[sub],
+        K_elastic=K_elastic[sub],
+        w_dofs=w_dofs,
+        slope_dofs=w_dofs + 1,
+        u_dofs=(free_nodes * per_node - per_node) if axial else np.zeros(0, int),
+    )
+
+
+def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray) -> None:
+    """Add element blocks (n_el, r, c) into target at (rows[e], cols[e])."""
+    np.add.at(target, (rows[:, :, None], cols[:, None, :]), blocks)
+
+
+def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, stiffness_coeff: float = 0.0) -> np.ndarray:
+    """Material damping D_e (eq. 13): modal ratio zeta in every planar mode of (K, M), plus
+    Rayleigh alpha M + beta K."""
+    for name, value in (("damping ratio", zeta), ("mass-proportional damping", mass_coeff), ("stiffness-proportional damping", stiffness_coeff)):
+        if not (np.isfinite(value) and value >= 0):
+            raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
+    D = mass_coeff * fe.M + stiffness_coeff * fe.K
+    if zeta > 0:
+        lam, phi = linalg.eigh(fe.K, fe.M)
+        Mphi = fe.M @ phi
+        D = D + Mphi @ np.diag(2 * zeta * np.sqrt(np.maximum(lam, 0.0))) @ Mphi.T
+    return D
+
+
+def bending_fraction(fe: FEModel, shapes: np.ndarray) -> np.ndarray:
+    """Share of each mode's kinetic energy in the transverse DOFs (> 0.5: a bending mode)."""
+    t = fe.transverse_dofs
+    total = np.real(np.einsum("ik,ij,jk->k", shapes.conj(), fe.M, shapes))
+    trans = np.real(np.einsum("ik,ij,jk->k", shapes[t].conj(), fe.M[np.ix_(t, t)], shapes[t]))
+    return trans / total
+
+
+def natural_frequencies(
+    beam: Beam, omega: float, *, elements: int = 12, axial: bool = True, count: int = 10
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nondimensional frequencies lambda = omega_k / sqrt(EI/(rho A L^4)): (bending, axial).
+
+    Gyroscopic models (in-plane, axial DOFs, Omega > 0) use the complex eigenvalues of the
+    state-space form (eq. 17); otherwise the symmetric problem (K, M)."""
+    fe = assemble(beam, omega, elements, axial=axial)
+    available = 2 * elements
+    if not (isinstance(count, (int, np.integer)) and 1 <= count <= available):
+        raise InputError(f"count must be an integer in 1..{available} (bending modes of {elements} elements), got {count!r}")
+    freqs, shapes = undamped_modes(fe)
+    bending = bending_fraction(fe, shapes) > 0.5
+    scale = beam.frequency_scale
+    return freqs[bending][:count] / scale, freqs[~bending] / scale
+
+
+def undamped_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies [rad/s] ascending and displacement shapes (complex when gyroscopic)."""
+    if not np.any(fe.G):
+        lam, phi = linalg.eigh(fe.K, fe.M)
+        return np.sqrt(np.maximum(lam, 0.0)), phi
+    values, vectors = state_space_eig(fe.M, fe.G, fe.K)
+    return np.abs(values), vectors[fe.size :]
+
+
+def state_matrix(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """A-bar of eq. 21 for the state [e'; e]."""
+    n = M.shape[0]
+    MinvD = linalg.solve(M, D, assume_a="pos")
+    MinvK = linalg.solve(M, K, assume_a="pos")
+    return np.block([[-MinvD, -MinvK], [np.eye(n), np.zeros((n, n))]])
+
+
+def state_space_eig(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues with Im > 0 (one per oscillatory mode), sorted by |lambda|, and right vectors."""
+    values, vectors = linalg.eig(state_matrix(M, D, K))
+    keep = values.imag > 0
+    order = np.argsort(np.abs(values[keep]))
+    return values[keep][order], vectors[:, keep][:, order]

@@ -1,0 +1,205 @@
+"""Linear plants from the in-house FE model: the full-order FE plant and the m-mode modal plant.
+
+Both are x' = A x + B F, stepped by the exact zero-order-hold discretisation over one control
+period (matrix exponential), so they add no integration error. The full-order plant also has a
+time-stepping path for a prescribed spin-up Omega(t) (Crank-Nicolson substeps, with the Coriolis,
+Euler-force and angular-acceleration terms; geometric stiffness of the quasi-static axial force).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import linalg
+
+from plants.fe_model import FEModel, assemble, damping_matrix, state_matrix
+from plants.modal import ModalModel, modal_model
+from plants.protocol import (
+    Impulse,
+    InitialCondition,
+    ModalDisplacement,
+    NodalField,
+    PlantSpec,
+    TipLoad,
+    check_finite,
+    hermite_interpolate,
+)
+
+
+def zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of x' = A x + B u with u held over ``period``."""
+    n, m = B.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    E = linalg.expm(block * period)
+    return E[:n, :n], E[:n, n:]
+
+
+class LinearPlant:
+    """A linear state-space plant behind the plant protocol.
+
+    ``field`` maps the state to (w, w', w_rate, w'_rate) stacked at the design nodes;
+    ``load(x)`` gives the input column of a unit transverse force at x; ``from_field`` maps a
+    (w, w') nodal shape at the design nodes to a state with zero rates."""
+
+    physics_step: float
+
+    def __init__(self, name: str, spec: PlantSpec, A: np.ndarray, load, C: np.ndarray, field: np.ndarray, from_field) -> None:
+        self.name = name
+        self.spec = spec
+        self.A = A
+        self._load = load
+        self.B = np.stack([load(x) for x in spec.layout.actuator_x], -1)
+        self.C = C
+        self.field = field
+        self._from_field = from_field
+        self.physics_step = spec.control_period
+        self.Phi, self.Gamma = zoh(A, self.B, spec.control_period)
+        self.state = np.zeros(A.shape[0])
+        self.time = 0.0
+
+    def initial_state(self, initial: InitialCondition) -> np.ndarray:
+        if isinstance(initial, TipLoad):  # static: A x + b F = 0
+            return -linalg.solve(self.A, self._load(self.spec.beam.length) * initial.force)
+        if isinstance(initial, Impulse):  # x jumps by b J
+            return self._load(initial.x) * initial.impulse
+        if isinstance(initial, ModalDisplacement):
+            return self._from_field(np.asarray(initial.shape, float))
+        raise TypeError(f"unknown initial condition {initial!r}")
+
+    def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        self.state = self.initial_state(initial)
+        self.time = 0.0
+        return self.C @ self.state, {"time": 0.0}
+
+    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
+        self.state = self.Phi @ self.state + self.Gamma @ force
+        self.time += self.spec.control_period
+        y = self.C @ self.state
+        check_finite(self.name, self.time, y, self.spec.divergence_bound)
+        return y, {"time": self.time}
+
+    def nodal_field(self) -> NodalField:
+        return NodalField(*np.split(self.field @ self.state, 4))
+
+    def close(self) -> None:
+        pass
+
+
+def _fe_field_rows(fe: FEModel, field_x: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    W = np.stack([fe.point_vector(x) for x in field_x])
+    S = np.stack([fe.point_vector(x, slope=True) for x in field_x])
+    return W, S
+
+
+def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -> np.ndarray:
+    """(w, w') at the design nodes -> FE DOF vector, Hermite-interpolated, u = 0."""
+    w, slope = hermite_interpolate(np.asarray(field_x), shape[:, 0], shape[:, 1], fe.node_x[1:])
+    e = np.zeros(fe.size)
+    e[fe.w_dofs], e[fe.slope_dofs] = w, slope
+    return e
+
+
+class FEPlant(LinearPlant):
+    """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, modal damping
+    ``spec.damping_ratio`` in every planar mode; 24 elements by default, so it differs from
+    the 12-element 6-mode design model as a real structure would (more modes, true spillover)."""
+
+    def __init__(self, spec: PlantSpec, *, elements: int = 24, spinup_substeps: int = 4) -> None:
+        beam, spin = spec.beam, spec.spin
+        self.fe = fe = assemble(beam, spin.omega, elements, axial=True)
+        n = fe.size
+        self.D_e = damping_matrix(fe, zeta=spec.damping_ratio)
+        W, S = _fe_field_rows(fe, spec.layout.field_x)
+        Z = np.zeros_like(W)
+        field = np.block([[Z, W], [Z, S], [W, Z], [S, Z]])
+        C = np.hstack([np.zeros((len(spec.layout.sensor_x), n)), np.stack([fe.point_vector(x) for x in spec.layout.sensor_x])])
+
+        def load(x: float) -> np.ndarray:
+            return np.concatenate([linalg.solve(fe.M, fe.point_vector(x), assume_a="pos"), np.zeros(n)])
+
+        def from_field(shape: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.zeros(n), _shape_to_dofs(fe, spec.layout.field_x, shape)])
+
+        super().__init__("fe", spec, state_matrix(fe.M, fe.G + self.D_e, fe.K), load, C, field, from_field)
+        if not spin.constant:
+            self._spinup = _SpinUpIntegrator(beam, elements, self.D_e, spin, spec.control_period, spinup_substeps)
+            self.physics_step = spec.control_period / spinup_substeps
+
+    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
+        if self.spec.spin.constant:
+            return super().step(force)
+        self.state = self._spinup.advance(self.state, self.time, self.B @ force)
+        self.time += self.spec.control_period
+        y = self.C @ self.state
+        check_finite(self.name, self.time, y, self.spec.divergence_bound)
+        return y, {"time": self.time}
+
+
+class _SpinUpIntegrator:
+    """Crank-Nicolson on x = [e'; e] with Omega(t): K = K_l + Omega^2 (K_r1 - M_s) +
+    alpha (S^T - S), G = 2 Omega (S^T - S), loads Omega^2 f_centrifugal - alpha f_euler."""
+
+    def __init__(self, beam, elements: int, D_e: np.ndarray, spin, period: float, substeps: int) -> None:
+        unit = assemble(beam, 1.0, elements, axial=True)
+        rest = assemble(beam, 0.0, elements, axial=True)
+        self.M, self.D_e, self.K0 = rest.M, D_e, rest.K
+        self.K_spin = unit.K - rest.K  # per Omega^2: geometric stiffness minus softening
+        self.skew = unit.G / 2.0  # S^T - S
+        self.spin, self.h, self.substeps = spin, period / substeps, substeps
+        n = rest.size
+        x = rest.node_x[1:]
+        radius = beam.hub_radius + x
+        # Consistent loads of rho A (r + x) along u (centrifugal) and along w (Euler force),
+        # lumped at the nodes (radius is linear, so nodal lumping is exact for its resultant).
+        self.f_centrifugal = np.zeros(n)
+        self.f_euler = np.zeros(n)
+        l = beam.length / elements
+        weights = np.full(elements, l)
+        weights[-1] = l / 2
+        self.f_centrifugal[rest.u_dofs] = beam.rho_A * radius * weights
+        self.f_euler[rest.w_dofs] = beam.rho_A * radius * weights
+        self.n = n
+
+    def _rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        omega, alpha = self.spin.rate(t), self.spin.acceleration(t)
+        A = state_matrix(self.M, 2 * omega * self.skew + self.D_e, self.K0 + omega**2 * self.K_spin + alpha * self.skew)
+        f = omega**2 * self.f_centrifugal - alpha * self.f_euler
+        return A, np.concatenate([linalg.solve(self.M, f, assume_a="pos"), np.zeros(self.n)])
+
+    def advance(self, x: np.ndarray, t: float, Bu: np.ndarray) -> np.ndarray:
+        h, eye = self.h, np.eye(2 * self.n)
+        A0, g0 = self._rate(t)
+        for k in range(self.substeps):
+            A1, g1 = self._rate(t + (k + 1) * h)
+            rhs = (eye + 0.5 * h * A0) @ x + 0.5 * h * (g0 + g1) + h * Bu
+            x = linalg.solve(eye - 0.5 * h * A1, rhs)
+            A0, g0 = A1, g1
+        return x
+
+
+class ModalPlant(LinearPlant):
+    """The paper's plant (section 4): the first ``modes`` bending modes of the 12-element model
+    (complex reduction, modal damping), so modes beyond the controlled ones are residual modes
+    driven by the same force and seen by the same sensor (control and observation spillover)."""
+
+    def __init__(self, spec: PlantSpec, *, modes: int = 6, elements: int = 12) -> None:
+        fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
+        D = damping_matrix(fe, zeta=spec.damping_ratio)
+        self.model: ModalModel = modal_model(
+            fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x, damping=D
+        )
+        self._fe = fe
+        m = modes
+        W, S = _fe_field_rows(fe, spec.layout.field_x)
+        Wp, Sp = W @ self.model.shapes, S @ self.model.shapes
+        Z = np.zeros_like(Wp)
+        field = np.block([[Z, Wp], [Z, Sp], [Wp, Z], [Sp, Z]])
+        M_shapes = fe.M @ self.model.shapes
+
+        def load(x: float) -> np.ndarray:
+            return modal_model(fe, m, inputs_x=(x,), outputs_x=(x,), damping=D).B[:, 0]
+
+        def from_field(shape: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.zeros(m), M_shapes.T @ _shape_to_dofs(fe, spec.layout.field_x, shape)])
+
+        super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)

@@ -1,0 +1,144 @@
+"""The one small protocol every plant implements; the harness knows nothing else of a plant.
+
+A plant is constructed from a :class:`PlantSpec` (beam, spin, control period, damping, layout),
+``reset(initial)`` puts it on the spinning steady state plus the initial condition, and
+``step(force)`` advances exactly one control period with the actuator forces held constant
+(zero-order hold), applied perpendicular to the undeformed beam in the rotating frame.
+Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` holds the
+transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
+``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
+at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from plants.beam import Beam, InputError, Layout, Spin
+
+DEFAULT_CONTROL_PERIOD = 5e-5  # 20 kHz: Nyquist above every controlled mode at eta = 3
+DEFAULT_TIP_LOAD = 10.0  # N; static tip load released at t = 0 (the paper's kind of start)
+DIVERGENCE_BOUND = 0.5  # m of tip deflection (half the default beam length): surely not linear any more
+
+
+class PlantDiverged(RuntimeError):
+    """The plant's state went non-finite, beyond the deflection bound, or its solver failed."""
+
+    def __init__(self, plant: str, time: float, reason: str) -> None:
+        super().__init__(f"{plant} plant diverged at t = {time:.6g} s: {reason}")
+        self.plant = plant
+        self.time = time
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """Everything a plant is built from: physical data and interface, nothing of a controller."""
+
+    beam: Beam = field(default_factory=Beam)
+    spin: Spin = field(default_factory=lambda: Spin(3.0 * Beam().frequency_scale))
+    control_period: float = DEFAULT_CONTROL_PERIOD
+    damping_ratio: float = 0.0  # material damping; modal ratio (FE), matched on mode 1 elsewhere
+    layout: Layout = field(default_factory=Layout)
+    divergence_bound: float = DIVERGENCE_BOUND
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_period) and self.control_period > 0):
+            raise InputError(f"control period must be a finite number > 0 s, got {self.control_period!r}")
+        if not (math.isfinite(self.damping_ratio) and 0 <= self.damping_ratio < 1):
+            raise InputError(f"damping ratio must be in [0, 1), got {self.damping_ratio!r}")
+
+
+@dataclass(frozen=True)
+class TipLoad:
+    """Static deflection under a transverse tip force, released at t = 0 (on top of the
+    centrifugally stretched steady state). Each plant solves its own static problem."""
+
+    force: float = DEFAULT_TIP_LOAD
+
+
+@dataclass(frozen=True)
+class ModalDisplacement:
+    """Initial displacement along a design mode: ``shape`` holds (w, w') at ``Layout.field_x``
+    (shape (n_nodes, 2), metres and radians), zero initial rates. Plants interpolate it."""
+
+    mode: int
+    shape: np.ndarray
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """A transverse impulse [N s] at position x: initial velocities M^-1 * (J at x), each plant
+    with its own mass matrix, zero initial displacement relative to the steady state."""
+
+    x: float
+    impulse: float = 0.01
+
+
+InitialCondition = TipLoad | ModalDisplacement | Impulse
+
+
+@dataclass
+class NodalField:
+    """Transverse displacement w [m], slope w' [rad] and their rates at the design nodes,
+    in the rotating frame, relative to the undeformed (straight) beam."""
+
+    w: np.ndarray
+    slope: np.ndarray
+    w_rate: np.ndarray
+    slope_rate: np.ndarray
+
+
+@runtime_checkable
+class Plant(Protocol):
+    name: str
+    spec: PlantSpec
+    physics_step: float  # s; equals control_period for plants discretised exactly per period
+
+    def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]: ...
+
+    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]: ...
+
+    def nodal_field(self) -> NodalField: ...
+
+    def close(self) -> None: ...
+
+
+def substeps_per_period(plant: str, control_period: float, physics_step: float) -> int:
+    """Integer number of physics steps in one control period (dm_control's rule), checked once."""
+    ratio = control_period / physics_step
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise InputError(
+            f"control period {control_period:g} s is not an integer multiple of the {plant} plant's "
+            f"physics step {physics_step:g} s (ratio {ratio:.6g})"
+        )
+    return n
+
+
+def check_finite(plant: str, time: float, deflection: np.ndarray, bound: float) -> None:
+    """Raise PlantDiverged on NaN/Inf or a deflection beyond the bound."""
+    if not np.all(np.isfinite(deflection)):
+        raise PlantDiverged(plant, time, "non-finite state")
+    peak = float(np.max(np.abs(deflection))) if np.size(deflection) else 0.0
+    if peak > bound:
+        raise PlantDiverged(plant, time, f"deflection {peak:.3g} m beyond the bound {bound:g} m")
+
+
+def hermite_interpolate(
+    x_nodes: np.ndarray, w: np.ndarray, slope: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic Hermite interpolation of a nodal (w, w') field to positions x; returns (w, w')."""
+    x_nodes = np.asarray(x_nodes, float)
+    x = np.asarray(x, float)
+    e = np.clip(np.searchsorted(x_nodes, x, side="right") - 1, 0, len(x_nodes) - 2)
+    h = x_nodes[e + 1] - x_nodes[e]
+    s = (x - x_nodes[e]) / h
+    w0, w1, t0, t1 = w[e], w[e + 1], slope[e] * h, slope[e + 1] * h
+    value = (2 * s**3 - 3 * s**2 + 1) * w0 + (s**3 - 2 * s**2 + s) * t0 + (-2 * s**3 + 3 * s**2) * w1 + (s**3 - s**2) * t1
+    deriv = ((6 * s**2 - 6 * s) * w0 + (3 * s**2 - 4 * s + 1) * t0 + (-6 * s**2 + 6 * s) * w1 + (3 * s**2 - 2 * s) * t1) / h
+    return value, deriv
