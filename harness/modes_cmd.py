@@ -37,13 +37,9 @@ def frequencies(args: argparse.Namespace) -> dict:
         axial_flag = args.axial
     else:
         from plants.protocol import PlantSpec
+        from plants.registry import plant_modes
 
-        spec = PlantSpec(beam=beam, spin=spin)
-        if args.plant == "exudyn":
-            from plants.exudyn_plant import modes
-        else:
-            from plants.mujoco_plant import modes
-        result = modes(spec, args.count)
+        result = plant_modes(args.plant, PlantSpec(beam=beam, spin=spin), args.count)
         bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
         axial_flag = args.plant == "exudyn"
     scale = beam.frequency_scale

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg
 
-from plants.fe_model import FEModel, assemble, damping_matrix, state_matrix
+from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, state_matrix
 from plants.modal import ModalModel, modal_model
 from plants.protocol import (
     Impulse,
@@ -26,11 +26,15 @@ from plants.protocol import (
 
 
 def zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation of x' = A x + B u with u held over ``period``."""
+    """Exact discretisation of x' = A x + B u with u held over ``period``.
+
+    The block matrix is balanced first: velocities and displacements differ in scale by
+    omega_max (~1e6 1/s for the FE plant), and unbalanced expm loses ~1e-9 per step."""
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = A, B
-    E = linalg.expm(block * period)
+    balanced, (scale, _) = linalg.matrix_balance(block * period, permute=False, separate=True)
+    E = linalg.expm(balanced) * scale[:, None] / scale[None, :]
     return E[:n, :n], E[:n, n:]
 
 
@@ -55,7 +59,7 @@ class LinearPlant:
         self.physics_step = spec.control_period
         self.Phi, self.Gamma = zoh(A, self.B, spec.control_period)
         self.state = np.zeros(A.shape[0])
-        self.time = 0.0
+        self.steps_taken = 0
 
     def initial_state(self, initial: InitialCondition) -> np.ndarray:
         if isinstance(initial, TipLoad):  # static: A x + b F = 0
@@ -68,18 +72,23 @@ class LinearPlant:
 
     def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
         self.state = self.initial_state(initial)
-        self.time = 0.0
+        self.steps_taken = 0
         return self.C @ self.state, {"time": 0.0}
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         self.state = self.Phi @ self.state + self.Gamma @ force
-        self.time += self.spec.control_period
+        self.steps_taken += 1
         y = self.C @ self.state
         check_finite(self.name, self.time, y, self.spec.divergence_bound)
         return y, {"time": self.time}
 
+    @property
+    def time(self) -> float:
+        return self.steps_taken * self.spec.control_period
+
     def nodal_field(self) -> NodalField:
-        return NodalField(*np.split(self.field @ self.state, 4))
+        v, n = self.field @ self.state, self.field.shape[0] // 4
+        return NodalField(v[:n], v[n : 2 * n], v[2 * n : 3 * n], v[3 * n :])
 
     def close(self) -> None:
         pass
@@ -129,7 +138,7 @@ class FEPlant(LinearPlant):
         if self.spec.spin.constant:
             return super().step(force)
         self.state = self._spinup.advance(self.state, self.time, self.B @ force)
-        self.time += self.spec.control_period
+        self.steps_taken += 1
         y = self.C @ self.state
         check_finite(self.name, self.time, y, self.spec.divergence_bound)
         return y, {"time": self.time}
@@ -203,3 +212,21 @@ class ModalPlant(LinearPlant):
             return np.concatenate([np.zeros(m), M_shapes.T @ _shape_to_dofs(fe, spec.layout.field_x, shape)])
 
         super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)
+
+
+def _modes_result(lam: np.ndarray, axial: np.ndarray, scale: float) -> dict:
+    omega = lam * scale
+    return {"lambda": lam.tolist(), "axial_lambda": axial.tolist(), "omega_rad_s": omega.tolist(), "hz": (omega / (2 * np.pi)).tolist()}
+
+
+def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = 24) -> dict:
+    """Frequencies of the full-order FE plant (complex modes: Coriolis included)."""
+    lam, axial = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=True, count=count)
+    return _modes_result(lam, axial, spec.beam.frequency_scale)
+
+
+def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = 12) -> dict:
+    """Frequencies of the m-mode modal plant (its kept modes only)."""
+    fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
+    model = modal_model(fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x)
+    return _modes_result(model.omega[:count] / spec.beam.frequency_scale, np.zeros(0), spec.beam.frequency_scale)

@@ -121,12 +121,12 @@ def substeps_per_period(plant: str, control_period: float, physics_step: float) 
 
 
 def check_finite(plant: str, time: float, deflection: np.ndarray, bound: float) -> None:
-    """Raise PlantDiverged on NaN/Inf or a deflection beyond the bound."""
-    if not np.all(np.isfinite(deflection)):
-        raise PlantDiverged(plant, time, "non-finite state")
-    peak = float(np.max(np.abs(deflection))) if np.size(deflection) else 0.0
-    if peak > bound:
-        raise PlantDiverged(plant, time, f"deflection {peak:.3g} m beyond the bound {bound:g} m")
+    """Raise PlantDiverged on NaN/Inf or a deflection beyond the bound (one numpy call: this
+    runs every control step)."""
+    peak = np.abs(deflection).max()
+    if not peak <= bound:  # False for NaN too
+        reason = "non-finite state" if not np.isfinite(peak) else f"deflection {peak:.3g} m beyond the bound {bound:g} m"
+        raise PlantDiverged(plant, time, reason)
 
 
 def hermite_interpolate(

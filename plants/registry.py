@@ -7,11 +7,12 @@ import importlib
 from plants.beam import InputError
 from plants.protocol import Plant, PlantSpec
 
+# name -> (module, plant class, module-level modes(spec, count) function)
 PLANTS = {
-    "fe": ("plants.fe_plant", "FEPlant"),
-    "modal": ("plants.fe_plant", "ModalPlant"),
-    "exudyn": ("plants.exudyn_plant", "ExudynPlant"),
-    "mujoco": ("plants.mujoco_plant", "MuJoCoPlant"),
+    "fe": ("plants.fe_plant", "FEPlant", "fe_modes"),
+    "modal": ("plants.fe_plant", "ModalPlant", "modal_modes"),
+    "exudyn": ("plants.exudyn_plant", "ExudynPlant", "modes"),
+    "mujoco": ("plants.mujoco_plant", "MuJoCoPlant", "modes"),
 }
 
 
@@ -19,15 +20,20 @@ class PlantUnavailable(RuntimeError):
     """The plant's simulator package failed to import."""
 
 
-def plant_class(name: str) -> type:
+def _member(name: str, which: int):
     if name not in PLANTS:
         raise InputError(f"plant must be one of {', '.join(PLANTS)}, got {name!r}")
-    module, cls = PLANTS[name]
+    module = PLANTS[name][0]
     try:
-        return getattr(importlib.import_module(module), cls)
+        return getattr(importlib.import_module(module), PLANTS[name][which])
     except ImportError as error:
         raise PlantUnavailable(f"{name} plant unavailable: {error}") from error
 
 
 def make_plant(name: str, spec: PlantSpec, **options) -> Plant:
-    return plant_class(name)(spec, **options)
+    return _member(name, 1)(spec, **options)
+
+
+def plant_modes(name: str, spec: PlantSpec, count: int = 6) -> dict:
+    """The plant's own modal analysis: {"lambda": [...], "axial_lambda": [...], ...}."""
+    return _member(name, 2)(spec, count)

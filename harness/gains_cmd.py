@@ -1,0 +1,127 @@
+"""`python -m harness gains`: a scheme's G_e and G_c, its observer poles and the 6-mode loop's poles.
+
+The loop is the paper's plant (ModalPlant: 6 modes, modal damping --damping, spillover to the
+residual modes included) closed by the continuous observer-controller (eq. 34, F = -G_c u_hat);
+the sampled loop at --control-period is reported beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from harness.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
+from plants.beam import Beam, InputError, Spin
+
+GAIN_SCHEMES = ("rotating", "nonrotating", "published")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scheme", default="rotating", help=f"{' | '.join(GAIN_SCHEMES)} (default rotating)")
+    parser.add_argument("--damping", type=float, default=0.02, help="modal damping ratio of the 6-mode plant (default 0.02)")
+    parser.add_argument("--input-weight", type=float, help="LQR input weight U (default: the design's default, 1e-4)")
+    parser.add_argument("--weighting", default="kinetic", help="LQR state weight: kinetic | total (default kinetic)")
+    parser.add_argument("--observer", default="placement", help="placement | kalman (default placement)")
+    parser.add_argument("--observer-abscissa", type=float, default=-10.0, help="placement: shift of each pole [1/s] (default -10)")
+    parser.add_argument("--control-period", type=float, default=5e-5, help="sampling period of the digital loop [s] (default 5e-5)")
+    add_beam_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def pairs(values: np.ndarray) -> list[list[float]]:
+    """Complex values as [re, im] pairs, ordered by |im| then re."""
+    values = np.asarray(values, complex)
+    order = np.lexsort((values.real, np.abs(values.imag)))
+    return [[float(v.real), float(v.imag)] for v in values[order]]
+
+
+def gains_report(
+    scheme: str,
+    *,
+    beam: Beam,
+    spin: Spin,
+    damping: float,
+    elements: int = 12,
+    control_period: float = 5e-5,
+    **design_options,
+) -> dict:
+    """Design ``scheme`` and close the loop around the 6-mode plant with modal damping ``damping``."""
+    from controllers.analysis import continuous_poles, discrete_poles, equivalent_s, max_real, residual_poles
+    from controllers.design import design_controller
+    from controllers.runtime import DigitalController
+    from plants.fe_plant import ModalPlant
+    from plants.protocol import PlantSpec
+
+    if scheme not in GAIN_SCHEMES:
+        raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {scheme!r}")
+    if not (np.isfinite(damping) and 0 <= damping < 1):
+        raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {damping!r}")
+    design = design_controller(scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options)
+    plant = ModalPlant(PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements)
+    poles = continuous_poles(plant.model, design)
+    sampled = equivalent_s(discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period)
+    scale = beam.frequency_scale
+    return {
+        "scheme": scheme,
+        "eta": spin.omega / scale,
+        "damping": damping,
+        "input_weight": design.input_weight,
+        "observer_gain": design.observer_gain.ravel().tolist(),
+        "controller_gain": design.controller_gain.ravel().tolist(),
+        "observer_poles": pairs(design.observer_poles),
+        "regulator_poles": pairs(design.regulator_poles),
+        "added_damping": design.added_damping.tolist(),
+        "closed_loop_poles": pairs(poles),
+        "max_real_closed_loop": max_real(poles),
+        "residual_poles": pairs(residual_poles(plant.model, design.controlled, poles)),
+        "control_period": control_period,
+        "max_real_sampled_loop": max_real(sampled),
+        "residual_poles_sampled": pairs(residual_poles(plant.model, design.controlled, sampled)),
+        "notes": design.notes,
+    }
+
+
+def report_from_args(args: argparse.Namespace) -> dict:
+    beam = beam_from_args(args)
+    return gains_report(
+        args.scheme,
+        beam=beam,
+        spin=spin_from_args(beam, args),
+        damping=args.damping,
+        elements=check_elements(args.elements),
+        control_period=args.control_period,
+        input_weight=args.input_weight,
+        weighting=args.weighting,
+        observer=args.observer,
+        observer_abscissa=args.observer_abscissa,
+    )
+
+
+def _pole_lines(title: str, poles: list[list[float]]) -> list[str]:
+    upper = [p for p in poles if p[1] >= 0]  # one line per conjugate pair
+    return [title] + [f"  {re:>12.5g} {im:>+14.6g}j   (zeta {-re / np.hypot(re, im):.4g})" for re, im in upper]
+
+
+def run(args: argparse.Namespace) -> int:
+    result = report_from_args(args)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    s = len(result["controller_gain"]) // 2
+    print(f"scheme {result['scheme']}: eta = {result['eta']:.4g}, plant modal damping {result['damping']:g}")
+    for note in result["notes"]:
+        print(f"  {note}")
+    print(f"{'state':>8} {'G_e':>14} {'G_c':>14}   (F = -G_c u_hat)")
+    for i, (ge, gc) in enumerate(zip(result["observer_gain"], result["controller_gain"])):
+        label = f"{'v' if i < s else 'u'}{i % s + 1}"
+        print(f"{label:>8} {ge:>14.6g} {gc:>14.6g}")
+    lines = _pole_lines("observer poles eig(A_s - G_e C_s):", result["observer_poles"])
+    lines += _pole_lines("regulator poles eig(A_s - B_s G_c):", result["regulator_poles"])
+    lines += _pole_lines("closed-loop poles, 6-mode plant + continuous controller (spillover included):", result["closed_loop_poles"])
+    lines += _pole_lines("residual modes, continuous loop:", result["residual_poles"])
+    lines += _pole_lines(f"residual modes, sampled loop (T = {result['control_period']:g} s, s = ln z / T):", result["residual_poles_sampled"])
+    print("\n".join(lines))
+    print(f"max real part: continuous loop {result['max_real_closed_loop']:.6g} 1/s, sampled loop {result['max_real_sampled_loop']:.6g} 1/s")
+    return 0

@@ -1,0 +1,99 @@
+"""The validation report: markdown with PNG figures and the agreement table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from harness.scenario import SCHEMES  # noqa: E402
+
+PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
+
+
+def agreement_table(rows: list[dict]) -> str:
+    if not rows:
+        return "no agreement checks (the FE plant and at least one other plant must run)"
+    lines = [f"{'plant':<7} {'check':<48} {'value':>12} {'tolerance':>10}  result", "-" * 90]
+    for r in rows:
+        lines.append(f"{r['plant']:<7} {r['check']:<48} {r['value']:>+12.3e} {r['tolerance']:>10.1e}  {'pass' if r['pass'] else 'FAIL'}")
+    return "\n".join(lines)
+
+
+def _markdown_table(rows: list[dict]) -> str:
+    lines = ["| plant | check | value | tolerance | result |", "|---|---|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['plant']} | {r['check']} | {r['value']:+.3e} | {r['tolerance']:.1e} | {'pass' if r['pass'] else '**FAIL**'} |")
+    return "\n".join(lines)
+
+
+def _figure_tip(out: Path, results: dict, scheme: str) -> Path:
+    dampings = sorted({d for (_, s, d) in results if s == scheme})
+    fig, axes = plt.subplots(len(dampings), 1, figsize=(9, 3.2 * len(dampings)), sharex=True, squeeze=False)
+    for ax, damping in zip(axes[:, 0], dampings):
+        for (plant, s, d), r in results.items():
+            if s == scheme and d == damping:
+                ax.plot(r.time, r.tip * 1e3, lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
+        ax.set_ylabel("tip deflection [mm]")
+        ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    path = out / f"tip_{scheme}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _figure_energy(out: Path, results: dict, damping: float) -> Path:
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    for ax, scheme in zip(axes.ravel(), SCHEMES):
+        for (plant, s, d), r in results.items():
+            if s == scheme and d == damping:
+                ax.semilogy(r.time, np.maximum(r.residual_energy, 1e-30), lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
+        ax.set_title(f"R_r, scheme {scheme}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} %")
+    fig.tight_layout()
+    path = out / f"residual_energy_zeta{damping:g}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(out: Path, payload: dict, results: dict) -> Path:
+    figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
+    figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
+    lines = [
+        "# Validation: the paper's controller against independent plants",
+        "",
+        f"Paper's beam at eta = 3, control at {1 / 5e-5:.0f} Hz, tip-load start (10 N released at t = 0), "
+        f"{payload['duration']:g} s per run. Plants: {', '.join(payload['frequencies'])}.",
+        "",
+    ]
+    if payload["unavailable"]:
+        lines += ["Unavailable plants:", ""] + [f"- {k}: {v}" for k, v in payload["unavailable"].items()] + [""]
+    lines += ["## Open-loop frequencies (lambda)", "", "| plant | " + " | ".join(f"lambda_{k}" for k in range(1, 5)) + " |",
+              "|---|" + "---:|" * 4]
+    for plant, lam in payload["frequencies"].items():
+        lines.append(f"| {plant} | " + " | ".join(f"{v:.4f}" for v in lam) + " |")
+    lines += ["", "## Agreement with the full-order FE plant", "", _markdown_table(payload["agreement"]), "", "## Runs", "",
+              "| plant | scheme | damping | stable | tip RMS first [mm] | tip RMS last [mm] | peak force [N] | R_r last | wall [s] |",
+              "|---|---|---:|---|---:|---:|---:|---:|---:|"]
+    for r in payload["runs"]:
+        lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
+                     f"{' (diverged at %.3g s)' % r['diverged_at'] if r['diverged'] else ''} | {r['tip_rms_first'] * 1e3:.4f} | "
+                     f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
+    lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
+    lines += ["", "Recordings: " + ", ".join(f"`rerun {p}`" for p in payload["recordings"].values()), ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,64 @@
+"""`python -m harness run`: one plant against one controller scheme, recorded."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from harness.scenario import SCHEMES, Scenario
+from plants.registry import PLANTS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plant", default="fe", help=f"{' | '.join(PLANTS)} (default fe)")
+    parser.add_argument("--scheme", default="rotating", help=f"{' | '.join(SCHEMES)} (default rotating)")
+    parser.add_argument("--damping", type=float, default=0.02, help="plant material damping ratio (default 0.02)")
+    parser.add_argument("--duration", type=float, default=0.5, help="simulated seconds (default 0.5)")
+    parser.add_argument("--initial", default="tip-load", help="tip-load[:FORCE_N] | mode:K | impulse:NODE (default tip-load, 10 N)")
+    parser.add_argument("--eta", type=float, default=3.0, help="spin eta (default 3)")
+    parser.add_argument("--spin-up", type=float, default=0.0, help="quintic spin-up from rest over this many seconds (default 0)")
+    parser.add_argument("--control-rate", type=float, default=20000.0, help="controller sampling rate [Hz] (default 20000)")
+    parser.add_argument("--delay", type=int, default=0, help="computation delay in samples, 0 or 1 (default 0)")
+    parser.add_argument("--saturation", type=float, default=None, help="actuator force limit [N] (default none)")
+    parser.add_argument("--out", default="logs/run", help="output folder (default logs/run)")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    from plants.beam import InputError
+
+    if not args.control_rate > 0:
+        raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate!r}")
+    return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
+                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate, delay_samples=args.delay,
+                    saturation=args.saturation)
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.artifacts import output_dir, run_label, save_arrays, write_json
+    from harness.recording import write_recording
+    from harness.runner import run_closed_loop
+
+    scenario = scenario_from_args(args)
+    out = output_dir(args.out)
+    result = run_closed_loop(scenario)
+    label = run_label(result)
+    rrd = write_recording(out / f"{label}.rrd", [result])
+    save_arrays(out / f"{label}.npz", [result])
+    summary = result.summary() | {"rrd": str(rrd)}
+    write_json(out / f"{label}.json", summary)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}: "
+              f"tip RMS {summary['tip_rms_first'] * 1e3:.4f} mm -> {summary['tip_rms_last'] * 1e3:.4f} mm, "
+              f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}"
+              f"{', diverged at t = %.4g s' % summary['diverged_at'] if summary['diverged'] else ''}; "
+              f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
+        print(f"recording: {rrd}  (open with: rerun {rrd})")
+    if result.interrupted:
+        print("interrupted: the recording and summary hold what ran", file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,169 @@
+"""Closed-loop runner: one plant x one controller for a duration, buffered per step.
+
+The runner knows the plant only through the protocol and the controller only through
+reset/step. A divergence (PlantDiverged) ends the run early; what ran is kept and marked."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.design import Design, design_controller
+from controllers.runtime import DigitalController
+from controllers.analysis import discrete_poles, energy_parameters
+from harness.projection import ModalProjector
+from harness.scenario import Scenario
+from plants.protocol import Plant, PlantDiverged
+from plants.registry import make_plant
+
+
+STABILITY_MARGIN = 1e-8  # 1/s: log|z|/T of the sampled loop is exact to ~1e-11 here
+ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy, first to last 10 %
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    time: np.ndarray  # (n+1,)
+    tip: np.ndarray  # (n+1,) first sensor
+    force: np.ndarray  # (n+1, n_act); force[k] acts over [t_k, t_k+1]
+    estimate: np.ndarray  # (n+1, 2s) observer state in the design's own modal co-ordinates
+    observer_error: np.ndarray  # (n+1, 2s) projected true state minus estimate
+    modal_state: np.ndarray  # (n+1, 2m) plant field projected on the rotating design modes
+    controlled_energy: np.ndarray  # R_s
+    residual_energy: np.ndarray  # R_r
+    vibration_energy: np.ndarray  # J
+    field: np.ndarray  # (n+1, 4, n_nodes) nodal field
+    wall_s: float
+    diverged: PlantDiverged | None = None
+    interrupted: bool = False
+    physics_step: float = 0.0
+    spectral_abscissa: float | None = None  # of the sampled closed loop, linear plants only [1/s]
+
+    @property
+    def steps(self) -> int:
+        return len(self.time) - 1
+
+    def summary(self) -> dict:
+        tenth = max(1, len(self.tip) // 10)
+        rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:tenth], self.tip[-tenth:]))
+        finished = self.diverged is None and not self.interrupted
+        if self.spectral_abscissa is not None:
+            stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
+        else:  # nonlinear plants: the vibration energy must not grow over the run
+            energy = self.vibration_energy
+            stable = finished and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
+        s = self.scenario
+        return {
+            "plant": s.plant,
+            "scheme": s.scheme,
+            "damping": s.damping,
+            "initial": s.initial,
+            "eta": s.eta,
+            "stable": bool(stable),
+            "spectral_abscissa": self.spectral_abscissa,
+            "diverged": self.diverged is not None,
+            "interrupted": self.interrupted,
+            "diverged_at": None if self.diverged is None else self.diverged.time,
+            "error": None if self.diverged is None else str(self.diverged),
+            "tip_rms_first": rms_first,
+            "tip_rms_last": rms_last,
+            "peak_force": float(np.max(np.abs(self.force))) if self.force.size else 0.0,
+            "residual_energy_last": float(self.residual_energy[-1]),
+            "controlled_energy_last": float(self.controlled_energy[-1]),
+            "sim_s": float(self.time[-1]),
+            "wall_s": self.wall_s,
+            "physics_step": self.physics_step,
+            "control_period": s.control_period,
+        }
+
+
+def energy_basis(scenario: Scenario) -> Design:
+    """The rotating design (scheme 1 model): one modal basis for R_s, R_r across all plants."""
+    return design_controller("rotating", beam=scenario.design_beam(), spin=scenario.design_spin(), control_period=scenario.control_period)
+
+
+def build(scenario: Scenario) -> tuple[Plant, Design]:
+    design = design_controller(
+        scenario.scheme, beam=scenario.design_beam(), spin=scenario.design_spin(), control_period=scenario.control_period
+    )
+    return make_plant(scenario.plant, scenario.plant_spec()), design
+
+
+def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
+                    energy_design: Design | None = None) -> RunResult:
+    """Run ``scenario``; a plant and designs may be passed in to reuse them across runs."""
+    if plant is None or design is None:
+        built_plant, built_design = build(scenario)
+        plant, design = plant or built_plant, design or built_design
+    controller = DigitalController(design, control_period=scenario.control_period, delay_samples=scenario.delay_samples,
+                                   saturation=scenario.saturation)
+    energy_design = energy_design or (design if scenario.scheme in ("rotating", "published") else energy_basis(scenario))
+    energy_projector = ModalProjector.for_model(energy_design.model)
+    own = ModalProjector.for_model(design.model)
+    s_idx = design.model.indices(range(design.controlled))
+
+    n = scenario.steps
+    n_nodes = len(plant.spec.layout.field_x)
+    times = np.zeros(n + 1)
+    tips = np.zeros(n + 1)
+    forces = np.zeros((n + 1, len(plant.spec.layout.actuator_x)))
+    estimates = np.zeros((n + 1, 2 * design.controlled))
+    fields = np.zeros((n + 1, 4, n_nodes))
+    rng = np.random.default_rng(scenario.seed)
+    noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
+
+    started = time.perf_counter()
+    diverged = None
+    interrupted = False
+    k = 0
+    y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
+    controller.reset()
+    try:
+        while True:
+            times[k], tips[k] = info["time"], y[0]
+            f = plant.nodal_field()
+            row = fields[k]
+            row[0], row[1], row[2], row[3] = f.w, f.slope, f.w_rate, f.slope_rate
+            force = controller.step(scenario.sensor_gain * y + noise[k])
+            estimates[k] = controller.estimate
+            forces[k] = force
+            if k == n:
+                break
+            y, info = plant.step(scenario.actuator_gain * force)
+            k += 1
+    except PlantDiverged as error:
+        diverged = error
+    except KeyboardInterrupt:  # keep what ran; the caller writes it and exits 130
+        interrupted = True
+    finally:
+        wall = time.perf_counter() - started
+        plant.close()
+    kept = max(k + 1 if diverged is None and not interrupted else k, 1)  # step k may be incomplete
+    abscissa = None
+    if hasattr(plant, "A") and scenario.saturation is None:  # linear plant: exact sampled-loop poles
+        abscissa = float(np.max(np.log(np.abs(discrete_poles(plant, controller))))) / scenario.control_period
+    fields = fields[:kept]
+    modal = energy_projector.modal_state(*fields.transpose(1, 0, 2))
+    controlled, residual = energy_parameters(energy_design.model, modal, energy_design.controlled)
+    true_own = own.modal_state(*fields.transpose(1, 0, 2))[:, s_idx]
+    return RunResult(
+        scenario=scenario,
+        time=times[:kept],
+        tip=tips[:kept],
+        force=forces[:kept],
+        estimate=estimates[:kept],
+        observer_error=true_own - estimates[:kept],
+        modal_state=modal,
+        controlled_energy=controlled,
+        residual_energy=residual,
+        vibration_energy=energy_projector.vibration_energy(*fields.transpose(1, 0, 2)),
+        field=fields,
+        wall_s=wall,
+        diverged=diverged,
+        interrupted=interrupted,
+        physics_step=plant.physics_step,
+        spectral_abscissa=abscissa,
+    )

@@ -1,0 +1,123 @@
+"""FE and modal plants: exactness of the ZOH stepping, energy, initial conditions."""
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from plants.beam import Beam, Spin
+from plants.fe_plant import FEPlant, ModalPlant, zoh
+from plants.protocol import Impulse, ModalDisplacement, PlantSpec, TipLoad
+
+BEAM = Beam()
+SPIN = Spin(3 * BEAM.frequency_scale)
+
+
+def energy(plant: FEPlant) -> float:
+    n = plant.fe.size
+    v, e = plant.state[:n], plant.state[n:]
+    return 0.5 * (v @ plant.fe.M @ v + e @ plant.fe.K @ e)
+
+
+def test_zero_control_equals_modal_superposition():
+    plant = FEPlant(PlantSpec(spin=SPIN, damping_ratio=0.02))
+    plant.reset(TipLoad())
+    x0 = plant.state.copy()
+    values, vectors = linalg.eig(plant.A)
+    coefficients = linalg.solve(vectors, x0)
+    steps = 2000
+    for _ in range(steps):
+        plant.step(np.zeros(1))
+    t = steps * plant.spec.control_period
+    expected = (vectors @ (np.exp(values * t) * coefficients)).real
+    # eigenvector conditioning limits the reference itself to ~1e-8 of the state's size
+    np.testing.assert_allclose(plant.state, expected, rtol=0, atol=1e-7 * np.abs(expected).max())
+
+
+def test_undamped_energy_conserved_to_round_off():
+    plant = FEPlant(PlantSpec(spin=SPIN, damping_ratio=0.0))
+    plant.reset(TipLoad())
+    e0 = energy(plant)
+    for _ in range(4000):
+        plant.step(np.zeros(1))
+    assert energy(plant) == pytest.approx(e0, rel=1e-9)
+
+
+def test_two_percent_damping_decays_energy_at_the_modal_rate():
+    plant = FEPlant(PlantSpec(spin=SPIN, damping_ratio=0.02))
+    plant.reset(TipLoad())
+    e = [energy(plant)]
+    for _ in range(8000):  # 0.4 s, about 13 periods of mode 1
+        plant.step(np.zeros(1))
+        e.append(energy(plant))
+    e = np.array(e)
+    assert np.all(np.diff(e) <= 1e-12 * e[0])
+    omega1 = 3.7406 * BEAM.frequency_scale
+    # the tip load excites mostly mode 1: energy ~ exp(-2 zeta omega t)
+    assert e[-1] / e[0] == pytest.approx(np.exp(-2 * 0.02 * omega1 * 0.4), rel=0.1)
+
+
+def test_tip_load_static_deflection():
+    spec = PlantSpec(spin=Spin(0.0))
+    y, info = FEPlant(spec).reset(TipLoad(10.0))
+    assert info["time"] == 0.0
+    # Hermite elements are exact for a static tip load: P L^3 / 3 EI, to the conditioning of A
+    assert y[0] == pytest.approx(10.0 / (3 * BEAM.EI), rel=1e-7)
+
+
+def test_impulse_gives_momentum():
+    plant = FEPlant(PlantSpec(spin=SPIN))
+    plant.reset(Impulse(x=1.0, impulse=0.01))
+    n = plant.fe.size
+    # linear momentum of the transverse motion equals the impulse: rho A int w_dot dx
+    ones = np.zeros(n)
+    ones[plant.fe.w_dofs] = 1.0  # rigid transverse translation field
+    assert ones @ plant.fe.M @ plant.state[:n] == pytest.approx(0.01, rel=1e-9)
+
+
+def test_modal_displacement_round_trip():
+    spec = PlantSpec(spin=SPIN)
+    plant = ModalPlant(spec)
+    shape = np.zeros((13, 2))
+    phi = plant.model.shapes[:, 1]
+    shape[1:, 0], shape[1:, 1] = phi[plant._fe.w_dofs], phi[plant._fe.slope_dofs]
+    plant.reset(ModalDisplacement(mode=2, shape=shape))
+    np.testing.assert_allclose(plant.state[6:], [0, 1, 0, 0, 0, 0], atol=2e-3)
+
+
+def test_modal_plant_matches_fe_plant_on_low_modes():
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+    fe, modal = FEPlant(spec), ModalPlant(spec)
+    y_fe, y_modal = [fe.reset(TipLoad())[0][0]], [modal.reset(TipLoad())[0][0]]
+    for _ in range(2000):
+        y_fe.append(fe.step(np.zeros(1))[0][0])
+        y_modal.append(modal.step(np.zeros(1))[0][0])
+    y_fe, y_modal = np.array(y_fe), np.array(y_modal)
+    assert np.sqrt(np.mean((y_fe - y_modal) ** 2)) < 0.01 * np.sqrt(np.mean(y_fe**2))
+
+
+def test_zoh_matches_integral():
+    A = np.array([[0.0, 1.0], [-4.0, -0.1]])
+    B = np.array([[0.0], [1.0]])
+    Phi, Gamma = zoh(A, B, 0.01)
+    np.testing.assert_allclose(Phi, linalg.expm(A * 0.01))
+    np.testing.assert_allclose(Gamma, linalg.solve(A, (Phi - np.eye(2)) @ B), rtol=1e-12)  # int_0^T e^(A t) B dt
+
+
+def test_spin_up_path_reaches_the_constant_spin_equilibrium():
+    """Quintic spin-up from rest: the tip lags during the ramp, then oscillates about the
+    straight stretched state; the axial tip stretch approaches rho Omega^2 L^3 / 3E-like value
+    of the constant-spin model."""
+    spec = PlantSpec(spin=Spin(SPIN.omega, ramp_time=0.3), damping_ratio=0.05, control_period=2e-4)
+    plant = FEPlant(spec, elements=6, spinup_substeps=2)
+    plant.reset(TipLoad(0.0))
+    lag = []
+    for _ in range(2500):
+        y, _ = plant.step(np.zeros(1))
+        lag.append(y[0])
+    lag = np.array(lag)
+    assert lag[:1500].min() < -1e-3  # the Euler force bends the beam back during the ramp
+    assert np.abs(lag[-500:]).max() < 0.05 * np.abs(lag).max()  # and it settles after it
+    n = plant.fe.size
+    static = linalg.solve(plant.fe.K, plant._spinup.f_centrifugal * SPIN.omega**2)
+    u_tip = plant.fe.u_dofs[-1]
+    assert plant.state[n + u_tip] == pytest.approx(static[u_tip], rel=0.05)
