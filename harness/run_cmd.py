@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eta", type=float, default=3.0, help="spin eta (default 3)")
     parser.add_argument("--spin-up", type=float, default=0.0, help="quintic spin-up from rest over this many seconds (default 0)")
     parser.add_argument("--control-rate", type=float, default=20000.0, help="controller sampling rate [Hz] (default 20000)")
+    parser.add_argument("--physics-step", type=float, default=None, help="integration step [s] of the exudyn or mujoco plant (default: the plant's)")
     parser.add_argument("--delay", type=int, default=0, help="computation delay in samples, 0 or 1 (default 0)")
     parser.add_argument("--saturation", type=float, default=None, help="actuator force limit [N] (default none)")
     parser.add_argument("--out", default="logs/run", help="output folder (default logs/run)")
@@ -32,7 +33,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     if not args.control_rate > 0:
         raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate!r}")
     return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
-                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate, delay_samples=args.delay,
+                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate, physics_step=args.physics_step, delay_samples=args.delay,
                     saturation=args.saturation)
 
 

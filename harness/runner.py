@@ -89,7 +89,7 @@ def build(scenario: Scenario) -> tuple[Plant, Design]:
     design = design_controller(
         scenario.scheme, beam=scenario.design_beam(), spin=scenario.design_spin(), control_period=scenario.control_period
     )
-    return make_plant(scenario.plant, scenario.plant_spec()), design
+    return make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options()), design
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,

@@ -24,6 +24,7 @@ class Scenario:
     eta: float = 3.0
     spin_up: float = 0.0  # s of quintic spin-up from rest (0: constant spin)
     control_period: float = DEFAULT_CONTROL_PERIOD
+    physics_step: float | None = None  # Exudyn and MuJoCo only; None: the plant's default
     delay_samples: int = 0
     saturation: float | None = None  # N
     sensor_noise: float = 0.0  # m RMS, white, seeded
@@ -44,6 +45,9 @@ class Scenario:
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
         _check(self.spin_up >= 0, "spin-up time", self.spin_up, ">= 0 s")
         _check(self.control_period > 0, "control period", self.control_period, "> 0 s")
+        _check(self.physics_step is None or self.physics_step > 0, "physics step", self.physics_step, "> 0 s")
+        if self.physics_step is not None and self.plant in ("fe", "modal"):
+            raise InputError(f"a physics step applies to the exudyn and mujoco plants only; the {self.plant} plant is exact per control period")
         _check(self.delay_samples in (0, 1), "delay samples", self.delay_samples, "0 or 1")
         _check(self.saturation is None or self.saturation > 0, "saturation", self.saturation, "> 0 N (or none)")
         _check(self.sensor_noise >= 0, "sensor noise", self.sensor_noise, ">= 0 m")
@@ -91,6 +95,9 @@ class Scenario:
             f"initial condition must be tip-load[:FORCE_N], mode:K (K in 1..6) or impulse:NODE (NODE in 2..{layout.design_elements + 1}), "
             f"got {self.initial!r}"
         )
+
+    def plant_options(self) -> dict:
+        return {} if self.physics_step is None else {"physics_step": self.physics_step}
 
     def key(self) -> dict:
         return asdict(self)

@@ -228,8 +228,8 @@ def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, s
 def bending_fraction(fe: FEModel, shapes: np.ndarray) -> np.ndarray:
     """Share of each mode's kinetic energy in the transverse DOFs (> 0.5: a bending mode)."""
     t = fe.transverse_dofs
-    total = np.real(np.einsum("ik,ij,jk->k", shapes.conj(), fe.M, shapes))
-    trans = np.real(np.einsum("ik,ij,jk->k", shapes[t].conj(), fe.M[np.ix_(t, t)], shapes[t]))
+    total = np.real(np.sum(shapes.conj() * (fe.M @ shapes), 0))
+    trans = np.real(np.sum(shapes[t].conj() * (fe.M[np.ix_(t, t)] @ shapes[t]), 0))
     return trans / total
 
 

@@ -134,6 +134,14 @@ class FEPlant(LinearPlant):
             self._spinup = _SpinUpIntegrator(beam, elements, self.D_e, spin, spec.control_period, spinup_substeps)
             self.physics_step = spec.control_period / spinup_substeps
 
+    def initial_state(self, initial: InitialCondition) -> np.ndarray:
+        if self.spec.spin.constant or not isinstance(initial, TipLoad):
+            return super().initial_state(initial)
+        # spin-up starts at rest: the tip load deflects the unstretched, non-rotating beam
+        n = self.fe.size
+        static = linalg.solve(self._spinup.K0, self.fe.point_vector(self.spec.beam.length) * initial.force, assume_a="pos")
+        return np.concatenate([np.zeros(n), static])
+
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:
             return super().step(force)

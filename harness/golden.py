@@ -1,0 +1,87 @@
+"""Golden values of `validate --quick`: the regression suite's reference, and its regeneration.
+
+`python -m harness golden` (or `make golden`) reruns `validate --quick` and rewrites
+tests/golden/validate_quick.json after an intended change; review its diff before committing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+GOLDEN = Path(__file__).resolve().parents[1] / "tests" / "golden" / "validate_quick.json"
+RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable")
+# Relative tolerance per plant, justified by its determinism: the linear plants are exact
+# matrix products (round-off); Exudyn and MuJoCo are bitwise repeatable on one machine, and a
+# different CPU or library build moves Newton iterates and summation order (stated bound).
+RELATIVE = {"fe": 1e-9, "modal": 1e-9, "exudyn": 1e-6, "mujoco": 1e-6}
+CROSS_PLATFORM_RELATIVE = {"fe": 1e-7, "modal": 1e-7, "exudyn": 1e-3, "mujoco": 1e-3}
+# Absolute floors: values below these are round-off (e.g. residual energy with no control).
+ABSOLUTE = {"tip_rms_first": 1e-13, "tip_rms_last": 1e-13, "peak_force": 1e-9, "controlled_energy_last": 1e-20,
+            "residual_energy_last": 1e-22, "lambda": 1e-12}
+
+
+def golden_values(payload: dict) -> dict:
+    runs = {f"{r['plant']}/{r['scheme']}/zeta{r['damping']:g}": {k: r[k] for k in RUN_KEYS} for r in payload["runs"]}
+    return {
+        "about": "key scalars of `python -m harness validate --quick`; regenerate with `python -m harness golden`",
+        "relative_tolerance": RELATIVE,
+        "cross_platform_relative_tolerance": CROSS_PLATFORM_RELATIVE,
+        "absolute_tolerance": ABSOLUTE,
+        "lambda": payload["frequencies"],
+        "runs": runs,
+    }
+
+
+def compare(golden: dict, payload: dict, *, cross_platform: bool = False) -> list[str]:
+    """Readable differences between golden values and a new validate --quick payload."""
+    now = golden_values(payload)
+    relative = golden["cross_platform_relative_tolerance" if cross_platform else "relative_tolerance"]
+    absolute = golden["absolute_tolerance"]
+    moved = []
+
+    def check(label: str, plant: str, key: str, old, new) -> None:
+        if isinstance(old, bool) or isinstance(new, bool):
+            if old != new:
+                moved.append(f"{label} {key}: golden {old}, now {new}")
+            return
+        limit = relative[plant] * abs(old) + absolute[key]
+        if not abs(new - old) <= limit:
+            moved.append(f"{label} {key}: golden {old:.9e}, now {new:.9e} (moved {new - old:+.2e}, allowed {limit:.1e})")
+
+    for plant, lams in golden["lambda"].items():
+        if plant not in now["lambda"]:
+            moved.append(f"{plant}: no frequencies now (plant unavailable?)")
+            continue
+        for k, (old, new) in enumerate(zip(lams, now["lambda"][plant])):
+            check(f"{plant} lambda_{k + 1}", plant, "lambda", old, new)
+    for label, values in golden["runs"].items():
+        if label not in now["runs"]:
+            moved.append(f"{label}: not run now")
+            continue
+        for key, old in values.items():
+            check(label, label.split("/")[0], key, old, now["runs"][label][key])
+    return moved
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plants", nargs="+", default=None, help="plants to include (default: validate's)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.validate import DEFAULT_PLANTS, QUICK_DURATION, validation
+
+    with tempfile.TemporaryDirectory() as tmp:
+        payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
+    if payload["unavailable"]:
+        print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
+        return 1
+    old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else None
+    GOLDEN.parent.mkdir(parents=True, exist_ok=True)
+    GOLDEN.write_text(json.dumps(golden_values(payload), indent=1) + "\n")
+    if old is not None:
+        moved = compare(old, payload)
+        print("\n".join(moved) if moved else "no golden value moved")
+    print(f"wrote {GOLDEN}")
+    return 0

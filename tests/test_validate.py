@@ -1,0 +1,54 @@
+"""`validate --quick` end to end (the main job, in its CI form) and the golden regression values."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from harness.golden import GOLDEN, compare
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def quick_validation(tmp_path_factory):
+    out = tmp_path_factory.mktemp("validate")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run([sys.executable, "-m", "harness", "validate", "--quick", "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=900)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return out, done
+
+
+def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
+    out, done = quick_validation
+    payload = json.loads((out / "validation.json").read_text())
+    assert not payload["unavailable"], payload["unavailable"]
+    assert len(payload["runs"]) == 4 * 4 * 2
+    assert {r["plant"] for r in payload["runs"]} == {"fe", "modal", "exudyn", "mujoco"}
+    assert payload["agreement"] and all("pass" in c for c in payload["agreement"])
+    report = (out / "report.md").read_text()
+    assert "Agreement with the full-order FE plant" in report
+    for name in ("tip_rotating.png", "residual_energy_zeta0.02.png", "validation_zeta0.rrd", "validation_zeta0.02.rrd"):
+        assert (out / name).stat().st_size > 1000, name
+    assert "rerun " in done.stdout
+
+
+def test_designed_schemes_stable_on_every_plant_with_damping(quick_validation):
+    out, _ = quick_validation
+    payload = json.loads((out / "validation.json").read_text())
+    for run in payload["runs"]:
+        if run["damping"] == 0.02 and run["scheme"] != "off":
+            assert run["stable"] and not run["diverged"], run
+            assert run["tip_rms_last"] < run["tip_rms_first"], run
+
+
+def test_golden_values(quick_validation):
+    out, _ = quick_validation
+    payload = json.loads((out / "validation.json").read_text())
+    golden = json.loads(GOLDEN.read_text())
+    moved = compare(golden, payload, cross_platform=bool(os.environ.get("GOLDEN_CROSS_PLATFORM")))
+    assert not moved, "golden values moved (regenerate with `make golden` if intended):\n" + "\n".join(moved)
