@@ -20,12 +20,18 @@ GAIN_SCHEMES = ("rotating", "nonrotating", "published")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheme", default="rotating", help=f"{' | '.join(GAIN_SCHEMES)} (default rotating)")
-    parser.add_argument("--damping", type=float, default=0.02, help="modal damping ratio of the 6-mode plant (default 0.02)")
+    parser.add_argument(
+        "--damping", type=float, default=0.02, help="modal damping ratio of the 6-mode plant (default 0.02)"
+    )
     parser.add_argument("--input-weight", type=float, help="LQR input weight U (default: the design's default, 1e-4)")
     parser.add_argument("--weighting", default="kinetic", help="LQR state weight: kinetic | total (default kinetic)")
     parser.add_argument("--observer", default="placement", help="placement | kalman (default placement)")
-    parser.add_argument("--observer-abscissa", type=float, default=-10.0, help="placement: shift of each pole [1/s] (default -10)")
-    parser.add_argument("--control-period", type=float, default=5e-5, help="sampling period of the digital loop [s] (default 5e-5)")
+    parser.add_argument(
+        "--observer-abscissa", type=float, default=-10.0, help="placement: shift of each pole [1/s] (default -10)"
+    )
+    parser.add_argument(
+        "--control-period", type=float, default=5e-5, help="sampling period of the digital loop [s] (default 5e-5)"
+    )
     add_beam_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -58,10 +64,16 @@ def gains_report(
         raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {scheme!r}")
     if not (np.isfinite(damping) and 0 <= damping < 1):
         raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {damping!r}")
-    design = design_controller(scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options)
-    plant = ModalPlant(PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements)
+    design = design_controller(
+        scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options
+    )
+    plant = ModalPlant(
+        PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements
+    )
     poles = continuous_poles(plant.model, design)
-    sampled = equivalent_s(discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period)
+    sampled = equivalent_s(
+        discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period
+    )
     scale = beam.frequency_scale
     return {
         "scheme": scheme,
@@ -119,9 +131,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"{label:>8} {ge:>14.6g} {gc:>14.6g}")
     lines = _pole_lines("observer poles eig(A_s - G_e C_s):", result["observer_poles"])
     lines += _pole_lines("regulator poles eig(A_s - B_s G_c):", result["regulator_poles"])
-    lines += _pole_lines("closed-loop poles, 6-mode plant + continuous controller (spillover included):", result["closed_loop_poles"])
+    lines += _pole_lines(
+        "closed-loop poles, 6-mode plant + continuous controller (spillover included):", result["closed_loop_poles"]
+    )
     lines += _pole_lines("residual modes, continuous loop:", result["residual_poles"])
-    lines += _pole_lines(f"residual modes, sampled loop (T = {result['control_period']:g} s, s = ln z / T):", result["residual_poles_sampled"])
+    lines += _pole_lines(
+        f"residual modes, sampled loop (T = {result['control_period']:g} s, s = ln z / T):",
+        result["residual_poles_sampled"],
+    )
     print("\n".join(lines))
-    print(f"max real part: continuous loop {result['max_real_closed_loop']:.6g} 1/s, sampled loop {result['max_real_sampled_loop']:.6g} 1/s")
+    print(
+        f"max real part: continuous loop {result['max_real_closed_loop']:.6g} 1/s, sampled loop {result['max_real_sampled_loop']:.6g} 1/s"
+    )
     return 0

@@ -1,0 +1,355 @@
+"""Observer and optimal-regulator design on the significant modes (paper section 3, eqs. 31-43).
+
+``design_controller`` builds the design model (the first ``plant_modes`` bending modes of the
+design beam, complex modal reduction as in the plant), checks per controlled mode that the
+actuators and sensors are away from its nodes, and returns a :class:`Design` holding
+G_e (observer gain, eq. 34) and G_c (LQR gain, eqs. 38-41) with the sign convention
+F = -G_c u_hat. Schemes:
+
+* ``rotating`` (scheme 1): design model at the actual spin.
+* ``nonrotating`` (scheme 2): design model of the non-rotating beam (eq. 43), for use on the
+  spinning plant.
+* ``published``: Table 2's scheme-1 gains as printed, on the rotating design model.
+* ``off``: zero gains.
+
+Units: SI. In SI the paper's literal weights (E = 1/2 diag(I, M), U = 1/2) give an LQR that adds
+almost no damping, so the default input weight is DEFAULT_INPUT_WEIGHT (see there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+from scipy import linalg
+from scipy.optimize import linear_sum_assignment
+
+from plants.beam import Beam, InputError, Layout, Spin
+from plants.fe_model import assemble, damping_matrix
+from plants.modal import ModalModel, modal_model
+from plants.paper_data import TABLE2
+
+SCHEMES = ("rotating", "nonrotating", "published", "off")
+WEIGHTINGS = ("kinetic", "total")
+OBSERVERS = ("placement", "kalman")
+LQR_METHODS = ("scipy", "slycot")
+
+# U = 1e-4 (E kept as 1/2 diag(I, M_modal)): on the default beam at eta = 3 scheme 1 then adds
+# 0.017 to mode 1's damping ratio, more than Table 2's gains (0.010); the literal U = 1/2 adds 2.4e-4.
+DEFAULT_INPUT_WEIGHT = 1e-4
+PAPER_INPUT_WEIGHT = 0.5  # the paper's U = 1/2 I, kept as a named variant
+# A location whose modal amplitude is below this fraction of the mode's peak amplitude along the
+# beam counts as (numerically) a node of that mode: B~_s row or C_s column zero (PBH fails).
+MIN_PARTICIPATION = 1e-3
+# Kalman defaults: white modal-force noise of unit intensity on every controlled mode and a
+# tip sensor with 1e-5 m/sqrt(Hz); on the default beam these put every estimator pole left of -14 1/s.
+DEFAULT_PROCESS_NOISE = 1.0
+DEFAULT_SENSOR_NOISE = 1e-10
+DEFAULT_BEAM = Beam()
+DEFAULT_SPIN = Spin(3.0 * DEFAULT_BEAM.frequency_scale)  # eta = 3
+DEFAULT_LAYOUT = Layout()
+
+
+@dataclass(frozen=True)
+class Design:
+    """A designed (or published, or null) observer-controller for the controlled modes 1..s.
+
+    State of the observer: u_hat = [velocities; displacements] of the design model's first s
+    modes. F = -controller_gain @ u_hat; d u_hat/dt = A_s u_hat + B_s F + observer_gain (y - C_s u_hat)."""
+
+    scheme: str
+    model: ModalModel  # design model, plant_modes modes (undamped unless design_damping > 0)
+    controlled: int
+    A_s: np.ndarray
+    B_s: np.ndarray
+    C_s: np.ndarray
+    observer_gain: np.ndarray  # G_e, (2s, n_sensors)
+    controller_gain: np.ndarray  # G_c, (n_act, 2s), F = -G_c u_hat
+    observer_poles: np.ndarray  # eig(A_s - G_e C_s)
+    regulator_poles: np.ndarray  # eig(A_s - B_s G_c)
+    added_damping: np.ndarray  # per controlled mode: zeta of A_s - B_s G_c minus zeta of A_s
+    input_weight: float | None  # U (None for the published and off schemes)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Undamped natural frequencies of the controlled modes in the design model [rad/s]."""
+        return self.model.omega[: self.controlled]
+
+
+def check_nyquist(omega: np.ndarray, period: float) -> None:
+    """Refuse a control period whose Nyquist frequency pi/T is at or below a controlled mode's."""
+    if not (np.isfinite(period) and period > 0):
+        raise InputError(f"control period must be a finite number > 0 s, got {period!r}")
+    nyquist = np.pi / period
+    too_fast = np.flatnonzero(np.asarray(omega) >= nyquist)
+    if too_fast.size:
+        k = int(too_fast[0])
+        raise InputError(
+            f"control period {period:g} s (Nyquist {nyquist / (2 * np.pi):.0f} Hz) is too slow for controlled mode "
+            f"{k + 1} at {omega[k] / (2 * np.pi):.0f} Hz; use a period below {np.pi / np.max(omega):.3g} s"
+        )
+
+
+def design_model(
+    beam: Beam, omega: float, layout: Layout, modes: int, elements: int, damping: float = 0.0
+) -> ModalModel:
+    """The first ``modes`` bending modes of the ``elements``-element beam spinning at ``omega``."""
+    fe = assemble(beam, omega, elements, axial=True)
+    D = damping_matrix(fe, zeta=damping)
+    return modal_model(fe, modes, inputs_x=layout.actuator_x, outputs_x=layout.sensor_x, damping=D)
+
+
+def participation(model: ModalModel, controlled: int, positions: tuple[float, ...]) -> np.ndarray:
+    """|phi_k(x)| / max along the beam |phi_k| for controlled modes k (rows) at the positions
+    (columns). Per mode this is the PBH test of the decoupled modal form: mode k is controllable
+    (observable) iff its B~_s row (C_s column) is non-zero, i.e. phi_k(x) != 0 at some actuator (sensor)."""
+    fe = model.fe
+    shapes = model.shapes[:, :controlled]
+    at = np.stack([fe.point_vector(x) for x in positions]) @ shapes
+    peak = np.max(np.abs(shapes[fe.w_dofs]), axis=0)
+    return (np.abs(at) / peak).T
+
+
+def check_locations(model: ModalModel, controlled: int, layout: Layout) -> None:
+    """Refuse an actuator/sensor set that leaves a controlled mode uncontrollable/unobservable."""
+    for role, positions in (("actuator", layout.actuator_x), ("sensor", layout.sensor_x)):
+        if not positions:
+            raise InputError(f"at least one {role} is needed")
+        if min(positions) <= 0.0:
+            raise InputError(
+                f"{role} at x = 0 m (the clamp) has no effect on any mode; try design nodes {_best_nodes(model, controlled, layout)}"
+            )
+        share = participation(model, controlled, positions)
+        weak = np.flatnonzero(share.max(axis=1) < MIN_PARTICIPATION)
+        if weak.size:
+            k = int(weak[0])
+            where = ", ".join(f"x = {x:.4g} m" for x in positions)
+            lost = "uncontrollable" if role == "actuator" else "unobservable"
+            raise InputError(
+                f"mode {k + 1} is {lost}: the {role} at {where} "
+                f"sits at a node of mode {k + 1} (amplitude {share[k].max():.1e} of its peak); "
+                f"try design nodes {_best_nodes(model, controlled, layout)}"
+            )
+
+
+def _best_nodes(model: ModalModel, controlled: int, layout: Layout, count: int = 4) -> str:
+    """Design nodes (clamp excluded) whose weakest controlled-mode amplitude is largest."""
+    nodes = np.arange(2, layout.design_elements + 2)
+    weakest = participation(model, controlled, tuple(layout.node_x(int(n)) for n in nodes)).min(axis=0)
+    best = nodes[np.argsort(-weakest)[:count]]
+    return ", ".join(str(int(n)) for n in best)
+
+
+def state_weight(model: ModalModel, controlled: int, weighting: str) -> np.ndarray:
+    """E of eq. 38: 1/2 diag(I, M_modal) ("kinetic", eq. 39) or 1/2 diag(I, Lambda) ("total":
+    kinetic plus strain energy, Lambda = diag(omega^2))."""
+    if weighting not in WEIGHTINGS:
+        raise InputError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
+    s = controlled
+    if weighting == "kinetic":
+        shapes = model.shapes[:, :s]
+        lower = shapes.T @ model.fe.M @ shapes  # modal mass: I for mass-normalised modes
+    else:
+        lower = np.diag(model.omega[:s] ** 2)
+    return 0.5 * linalg.block_diag(np.eye(s), lower)
+
+
+def lqr_gain(
+    A: np.ndarray, B: np.ndarray, E: np.ndarray, U: np.ndarray, method: str = "scipy"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state LQR (eqs. 40-41): K = U^-1 B^T P with A^T P + P A - P B U^-1 B^T P + E = 0,
+    so that F = -K u minimises eq. 38. Returns (K, P)."""
+    if method not in LQR_METHODS:
+        raise InputError(f"LQR method must be one of {', '.join(LQR_METHODS)}, got {method!r}")
+    K, P, _ = ct.lqr(A, B, E, U, method=method)
+    return np.asarray(K), np.asarray(P)
+
+
+def shifted_poles(A: np.ndarray, abscissa: float) -> np.ndarray:
+    """Observer poles: each open-loop pole moved left by |abscissa| (from Re = min(Re p, 0)), so
+    every pole lies left of the abscissa and the frequencies are unchanged, as Table 2's G_e does."""
+    if not (np.isfinite(abscissa) and abscissa < 0):
+        raise InputError(f"observer abscissa must be a finite number < 0 1/s, got {abscissa!r}")
+    p = linalg.eigvals(A)
+    return np.minimum(p.real, 0.0) + abscissa + 1j * p.imag
+
+
+def placement_gain(A: np.ndarray, C: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """G_e with eig(A - G_e C) = poles (duality: place on (A^T, C^T))."""
+    return np.asarray(ct.place(A.T, C.T, poles)).T
+
+
+def kalman_gain(A: np.ndarray, C: np.ndarray, process_noise: float, sensor_noise: float) -> np.ndarray:
+    """Steady-state Kalman filter gain for white modal-force noise (intensity process_noise on
+    each controlled mode's velocity equation) and white sensor noise (intensity sensor_noise)."""
+    for name, value in (("process noise", process_noise), ("sensor noise", sensor_noise)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"{name} intensity must be a finite number > 0, got {value!r}")
+    s = A.shape[0] // 2
+    G = np.vstack([np.eye(s), np.zeros((s, s))])
+    L, _, _ = ct.lqe(A, G, C, process_noise * np.eye(s), sensor_noise * np.eye(C.shape[0]))
+    return np.asarray(L)
+
+
+def match_poles(reference: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """For each reference pole (upper half plane), the nearest distinct pole of ``poles`` with Im >= 0."""
+    candidates = poles[poles.imag >= -1e-9 * np.maximum(np.abs(poles), 1.0)]
+    cost = np.abs(reference[:, None] - candidates[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    matched = np.empty(len(reference), complex)
+    matched[rows] = candidates[cols]
+    return matched
+
+
+def modal_poles(A: np.ndarray) -> np.ndarray:
+    """One pole per oscillatory mode (Im > 0), ordered by |p|."""
+    p = linalg.eigvals(A)
+    p = p[p.imag > 0]
+    return p[np.argsort(np.abs(p))]
+
+
+def damping_ratio(p: np.ndarray) -> np.ndarray:
+    return -p.real / np.abs(p)
+
+
+def added_damping(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Per controlled mode: damping ratio under full-state feedback F = -K u minus open loop."""
+    open_loop = modal_poles(A)
+    closed = match_poles(open_loop, linalg.eigvals(A - B @ K))
+    return damping_ratio(closed) - damping_ratio(open_loop)
+
+
+def design_controller(
+    scheme: str,
+    beam: Beam = DEFAULT_BEAM,
+    spin: Spin = DEFAULT_SPIN,
+    *,
+    layout: Layout = DEFAULT_LAYOUT,
+    plant_modes: int = 6,
+    controlled: int = 4,
+    elements: int = 12,
+    control_period: float = 5e-5,
+    input_weight: float | None = None,
+    weighting: str = "kinetic",
+    observer_abscissa: float = -10.0,
+    observer: str = "placement",
+    process_noise: float | None = None,
+    sensor_noise: float | None = None,
+    design_damping: float = 0.0,
+    lqr_method: str = "scipy",
+) -> Design:
+    """Design the observer-controller of ``scheme`` for the first ``controlled`` of ``plant_modes`` modes."""
+    weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
+    _check_options(scheme, observer, plant_modes, controlled, design_damping, weight)
+    design_omega = 0.0 if scheme == "nonrotating" else spin.omega
+    model = design_model(beam, design_omega, layout, plant_modes, elements, design_damping)
+    check_nyquist(model.omega[:controlled], control_period)
+    check_locations(model, controlled, layout)
+    part = model.partition(controlled)
+    A, B, C = part.A_s, part.B_s, part.C_s
+    notes = [
+        (
+            f"design model: {plant_modes} modes of the {elements}-element beam at Omega = {design_omega:.4g} rad/s "
+            f"(eta = {design_omega / beam.frequency_scale:.4g}), modal damping {design_damping:g}; "
+            f"controlled modes 1..{controlled}"
+        ),
+    ]
+    if np.pi / control_period <= model.omega[-1]:
+        notes.append(
+            f"plant modes above Nyquist ({np.pi / control_period / (2 * np.pi):.0f} Hz) alias in the sampled loop"
+        )
+    if scheme == "published":
+        K, L = _published_gains(A.shape[0], B.shape[1], C.shape[0])
+        weight_used = None
+        notes.append(
+            "gains: Table 2 scheme 1 as printed (mass-normalised modes signed positive near the root, SI units)"
+        )
+        if not _is_paper_setup(beam, layout, elements, design_omega):
+            notes.append("Table 2 belongs to the default beam, layout and mesh at eta = 3; used here as printed")
+    elif scheme == "off":
+        K, L = np.zeros((B.shape[1], A.shape[0])), np.zeros((A.shape[0], C.shape[0]))
+        weight_used = None
+        notes.append("no control: zero gains")
+    else:
+        K, _ = lqr_gain(A, B, state_weight(model, controlled, weighting), np.eye(B.shape[1]) * weight, lqr_method)
+        L, observer_note = _observer_gain(A, C, observer, observer_abscissa, process_noise, sensor_noise)
+        weight_used = float(weight)
+        chosen = (
+            " (the default: scheme 1 then damps mode 1 at least as much as Table 2)" if input_weight is None else ""
+        )
+        energy = "M_modal" if weighting == "kinetic" else "Lambda"
+        notes += [
+            f"LQR ({lqr_method}): E = 1/2 diag(I, {energy}) ({weighting} energy), U = {weight:g}{chosen}",
+            observer_note,
+        ]
+    damping_added = added_damping(A, B, K)
+    notes.append("added damping ratio per controlled mode: " + ", ".join(f"{z:.4g}" for z in damping_added))
+    if weight_used is not None and damping_added[0] < 1e-3:
+        notes.append("weak design: mode 1 gains less than 0.001 of damping ratio (the literal U = 1/2 in SI does this)")
+    return Design(
+        scheme=scheme,
+        model=model,
+        controlled=controlled,
+        A_s=A,
+        B_s=B,
+        C_s=C,
+        observer_gain=L,
+        controller_gain=K,
+        observer_poles=linalg.eigvals(A - L @ C),
+        regulator_poles=linalg.eigvals(A - B @ K),
+        added_damping=damping_added,
+        input_weight=weight_used,
+        notes=notes,
+    )
+
+
+def _check_options(
+    scheme: str, observer: str, plant_modes: int, controlled: int, design_damping: float, weight: float
+) -> None:
+    if scheme not in SCHEMES:
+        raise InputError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    if observer not in OBSERVERS:
+        raise InputError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    if not (isinstance(plant_modes, (int, np.integer)) and plant_modes >= 1):
+        raise InputError(f"plant modes must be an integer >= 1, got {plant_modes!r}")
+    if not (isinstance(controlled, (int, np.integer)) and 1 <= controlled <= plant_modes):
+        raise InputError(
+            f"controlled modes must be an integer in 1..{plant_modes} (the plant's modes), got {controlled!r}"
+        )
+    if not (np.isfinite(design_damping) and 0 <= design_damping < 1):
+        raise InputError(f"design damping ratio must be in [0, 1), got {design_damping!r}")
+    if not (isinstance(weight, (int, float)) and np.isfinite(weight) and weight > 0):
+        raise InputError(f"input weight U must be a finite number > 0, got {weight!r}")
+
+
+def _is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:
+    """The configuration Table 2 was computed for: default beam, layout, 12 elements, eta = 3."""
+    eta = omega / beam.frequency_scale
+    return beam == DEFAULT_BEAM and layout == DEFAULT_LAYOUT and elements == 12 and abs(eta - 3.0) < 1e-6
+
+
+def _observer_gain(
+    A: np.ndarray,
+    C: np.ndarray,
+    observer: str,
+    abscissa: float,
+    process_noise: float | None,
+    sensor_noise: float | None,
+) -> tuple[np.ndarray, str]:
+    if observer == "placement":
+        L = placement_gain(A, C, shifted_poles(A, abscissa))
+        return L, f"observer (eq. 34): pole placement, each open-loop pole shifted {-abscissa:g} 1/s left"
+    W = DEFAULT_PROCESS_NOISE if process_noise is None else process_noise
+    V = DEFAULT_SENSOR_NOISE if sensor_noise is None else sensor_noise
+    return kalman_gain(
+        A, C, W, V
+    ), f"observer (eq. 34): steady-state Kalman filter, modal-force noise {W:g}, sensor noise {V:g}"
+
+
+def _published_gains(states: int, actuators: int, sensors: int) -> tuple[np.ndarray, np.ndarray]:
+    if (states, actuators, sensors) != (8, 1, 1):
+        raise InputError("the published gains (Table 2) need 4 controlled modes, one actuator and one sensor")
+    table = TABLE2["rotating"]
+    return table["controller_gain"][None, :].copy(), table["observer_gain"][:, None].copy()

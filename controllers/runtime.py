@@ -1,0 +1,91 @@
+"""The discrete-time observer-controller that runs against any plant: measurements in, forces out.
+
+Sampling convention (one call per control period T, plant force held over the period):
+
+    measure y_k
+    F_k = -G_c xhat_k                  (delay_samples = d > 0: F_k = -G_c xhat_{k-d}, zero before)
+    F_k = clip(F_k, -saturation, +saturation)   when a saturation is given
+    xhat_{k+1} = Ad xhat_k + Bd F_k + Ld (y_k - C_s xhat_k)
+
+(Ad, Bd) is the exact zero-order hold of (A_s, B_s) at T, so the observer's internal model
+matches a ZOH plant's controlled modes exactly. Ld is not the ZOH of eq. 34: it is placed so
+the discrete observer poles are exp(p T) of the design's continuous observer poles p, which
+keeps the estimation-error decay rates of the design. The observer is fed the force actually
+applied (delayed, saturated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.design import Design, check_nyquist, placement_gain
+from plants.beam import InputError
+from plants.fe_plant import zoh
+
+
+class DigitalController:
+    """Observer plus state feedback of a :class:`Design`, sampled at ``control_period``."""
+
+    def __init__(
+        self, design: Design, control_period: float = 5e-5, delay_samples: int = 0, saturation: float | None = None
+    ) -> None:
+        check_nyquist(design.omega, control_period)
+        if not (isinstance(delay_samples, (int, np.integer)) and delay_samples >= 0):
+            raise InputError(f"delay samples must be an integer >= 0, got {delay_samples!r}")
+        if saturation is not None and not (np.all(np.isfinite(saturation)) and np.all(np.asarray(saturation) > 0)):
+            raise InputError(f"force saturation must be > 0 N (or none), got {saturation!r}")
+        self.design = design
+        self.control_period = float(control_period)
+        self.delay_samples = int(delay_samples)
+        self.saturation = None if saturation is None else np.asarray(saturation, float)
+        self.K = design.controller_gain
+        self.C = design.C_s
+        self.Ad, self.Bd = zoh(design.A_s, design.B_s, self.control_period)
+        if np.any(design.observer_gain):
+            self.Ld = placement_gain(self.Ad, self.C, np.exp(design.observer_poles * self.control_period))
+        else:  # scheme "off": the estimate stays at zero
+            self.Ld = np.zeros_like(design.observer_gain)
+        # step() does two small products on preallocated buffers: command = -G_c xhat_k, then
+        # xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k]; two buffers alternate.
+        n, n_act = design.A_s.shape[0], self.K.shape[0]
+        self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
+        self._negK = -self.K
+        self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
+        self._x = [b[:n] for b in self._buffers]
+        self._f = [b[n : n + n_act] for b in self._buffers]
+        self._y = [b[n + n_act :] for b in self._buffers]
+        self._command = np.zeros(n_act)
+        self._pending = np.zeros((self.delay_samples, n_act))
+        self.reset()
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """xhat_k: the estimate the latest force was computed from (state at the latest
+        measurement instant), [velocities; displacements] of the design's controlled modes."""
+        return self._x[1 - self._current].copy()
+
+    def reset(self) -> None:
+        """xhat_0 = 0 and no pending (delayed) forces."""
+        for b in self._buffers:
+            b[:] = 0.0
+        self._pending[:] = 0.0
+        self._current = 0  # buffer holding xhat_k
+        self._head = 0
+
+    def step(self, y: np.ndarray) -> np.ndarray:
+        """Take the measurement y_k, return the force F_k held over the next period."""
+        k = self._current
+        command, force = self._command, self._f[k]
+        np.dot(self._negK, self._x[k], out=command)
+        if self.saturation is not None:
+            np.clip(command, -self.saturation, self.saturation, out=command)
+        if self.delay_samples:
+            force[:] = self._pending[self._head]
+            self._pending[self._head] = command
+            self._head = (self._head + 1) % self.delay_samples
+        else:
+            force[:] = command
+        self._y[k][:] = y
+        np.dot(self._update, self._buffers[k], out=self._x[1 - k])
+        self._current = 1 - k
+        return force.copy()

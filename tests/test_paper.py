@@ -1,0 +1,126 @@
+"""The paper's claims on the 6-mode loop, and the `gains` and `paper` commands."""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.analysis import spillover_shift
+from controllers.design import PAPER_INPUT_WEIGHT, design_controller
+from harness.cli import main
+from harness.gains_cmd import gains_report
+from plants.beam import Beam, spin_from
+from plants.fe_plant import ModalPlant
+from plants.protocol import PlantSpec
+
+# label -> (scheme, input weight): every scheme whose 6-mode loop the paper's claims are about
+CASES = {
+    "scheme 1": ("rotating", None),
+    "scheme 2": ("nonrotating", None),
+    "Table 2": ("published", None),
+    "scheme 1, U = 1/2": ("rotating", PAPER_INPUT_WEIGHT),
+}
+
+
+@cache
+def report(label: str, damping: float) -> dict:
+    scheme, weight = CASES[label]
+    return gains_report(scheme, beam=Beam(), spin=spin_from(Beam()), damping=damping, input_weight=weight)
+
+
+def upper(pairs: list[list[float]]) -> np.ndarray:
+    return np.array([complex(re, im) for re, im in pairs if im > 0])
+
+
+@pytest.mark.parametrize("label", list(CASES))
+def test_two_percent_damping_stabilises_every_scheme(label: str) -> None:
+    r = report(label, 0.02)
+    assert r["max_real_closed_loop"] < -1.0  # mode 1 at least ~zeta 0.02 * 206 rad/s
+    assert r["max_real_sampled_loop"] < -1.0
+    # residual modes keep their material damping: spillover moves them by < 0.1 1/s
+    assert np.allclose(upper(r["residual_poles"]).real, [-0.02 * 11116.8, -0.02 * 16595.8], rtol=1e-3)
+
+
+@pytest.mark.parametrize("label", ["scheme 1", "scheme 2", "Table 2"])
+def test_undamped_residual_mode_is_destabilised(label: str) -> None:
+    """Paper (Fig. 9): without material damping the controller destabilises the residual modes.
+    Here mode 6 gets a small positive real part (continuous loop: +5.2e-4 1/s for the designed
+    gains, +9.6e-4 for Table 2; sampled at 20 kHz: +3.9e-3 and +1.1e-2), mode 5 a small negative one."""
+    r = report(label, 0.0)
+    mode5, mode6 = upper(r["residual_poles"])
+    sampled5, sampled6 = upper(r["residual_poles_sampled"])
+    assert 1e-4 < mode6.real < 1e-2 and mode5.real < 0
+    assert 1e-3 < sampled6.real < 3e-2 and sampled5.real < 0
+    assert r["max_real_closed_loop"] == pytest.approx(mode6.real)
+
+
+@pytest.mark.parametrize("label", list(CASES))
+def test_residual_shift_is_first_order_spillover(label: str) -> None:
+    """Independent check of those numbers: Re of b_r c_r H(j omega_r) / (2 j omega_r)."""
+    scheme, weight = CASES[label]
+    d = design_controller(scheme, input_weight=weight)
+    model = ModalPlant(PlantSpec(damping_ratio=0.0)).model
+    predicted = spillover_shift(model, d).real
+    assert np.allclose(upper(report(label, 0.0)["residual_poles"]).real, predicted, rtol=0.05, atol=1e-7)
+
+
+def test_literal_weight_barely_touches_residual_modes() -> None:
+    mode5, mode6 = upper(report("scheme 1, U = 1/2", 0.0)["residual_poles"])
+    assert abs(mode5.real) < 1e-4 and 0 < mode6.real < 1e-4
+
+
+def test_gains_json(capsys: pytest.CaptureFixture) -> None:
+    assert main(["gains", "--scheme", "published", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["observer_gain"]) == 8 and len(out["controller_gain"]) == 8
+    assert out["controller_gain"][0] == pytest.approx(43.898)
+    assert len(out["observer_poles"]) == 8 and all(len(p) == 2 for p in out["closed_loop_poles"])
+    assert len(out["closed_loop_poles"]) == 20  # 12 plant states + 8 observer states
+    assert out["max_real_closed_loop"] == max(p[0] for p in out["closed_loop_poles"]) < 0
+
+
+def test_gains_text(capsys: pytest.CaptureFixture) -> None:
+    assert main(["gains", "--scheme", "nonrotating", "--damping", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "G_e" in text and "G_c" in text and "residual modes" in text and "eta = 0" in text
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--scheme", "bogus"], "--scheme must be one of"),
+        (["--damping", "-0.1"], "--damping must be"),
+        (["--eta", "-1"], "eta must be"),
+        (["--input-weight", "0"], "input weight"),
+        (["--control-period", "0.001"], "too slow"),
+    ],
+)
+def test_gains_bad_input_is_one_line_exit_2(argv: list[str], message: str, capsys: pytest.CaptureFixture) -> None:
+    assert main(["gains", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_paper_command_writes_figures_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--duration", "0.02"]) == 0
+    figures = sorted(p.name for p in out.glob("fig*.png"))
+    assert [name[:5] for name in figures] == [f"fig{n:02d}" for n in range(4, 13)]
+    text = (out / "report.md").read_text()
+    for heading in (
+        "## Gains",
+        "## 6-mode closed loop",
+        "## Energy index",
+        "## Figures against",
+        "## What does not reproduce",
+    ):
+        assert heading in text
+    assert "does not reproduce" in text
+
+
+def test_paper_bad_duration(capsys: pytest.CaptureFixture) -> None:
+    assert main(["paper", "--duration", "-1"]) == 2
