@@ -131,11 +131,15 @@ class FEPlant(LinearPlant):
 
         super().__init__("fe", spec, state_matrix(fe.M, fe.G + self.D_e, fe.K), load, C, field, from_field)
         if not spin.constant:
+            self._nodal_force = np.stack([fe.point_vector(x) for x in spec.layout.actuator_x], -1)
             self._spinup = _SpinUpIntegrator(beam, elements, self.D_e, spin, spec.control_period, spinup_substeps)
             self.physics_step = spec.control_period / spinup_substeps
 
     def initial_state(self, initial: InitialCondition) -> np.ndarray:
-        if self.spec.spin.constant or not isinstance(initial, TipLoad):
+        if self.spec.spin.constant:
+            return super().initial_state(initial)
+        self._spinup.acceleration = None  # recomputed from the new state on the first step
+        if not isinstance(initial, TipLoad):
             return super().initial_state(initial)
         # spin-up starts at rest: the tip load deflects the unstretched, non-rotating beam
         n = self.fe.size
@@ -145,7 +149,7 @@ class FEPlant(LinearPlant):
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:
             return super().step(force)
-        self.state = self._spinup.advance(self.state, self.time, self.B @ force)
+        self.state = self._spinup.advance(self.state, self.time, self._nodal_force @ force)
         self.steps_taken += 1
         y = self.C @ self.state
         check_finite(self.name, self.time, y, self.spec.divergence_bound)
@@ -153,8 +157,10 @@ class FEPlant(LinearPlant):
 
 
 class _SpinUpIntegrator:
-    """Crank-Nicolson on x = [e'; e] with Omega(t): K = K_l + Omega^2 (K_r1 - M_s) +
-    alpha (S^T - S), G = 2 Omega (S^T - S), loads Omega^2 f_centrifugal - alpha f_euler."""
+    """Newmark average acceleration (trapezoidal, unconditionally stable) on
+    M e'' + (G + D_e) e' + K e = f with Omega(t): K = K_0 + Omega^2 (K_r1 - M_s) + alpha (S^T - S),
+    G = 2 Omega (S^T - S), f = Omega^2 f_centrifugal - alpha f_euler + b F. The second-order form
+    keeps the solves well conditioned (the first-order state matrix holds M^-1 K ~ 1e12)."""
 
     def __init__(self, beam, elements: int, D_e: np.ndarray, spin, period: float, substeps: int) -> None:
         unit = assemble(beam, 1.0, elements, axial=True)
@@ -163,35 +169,43 @@ class _SpinUpIntegrator:
         self.K_spin = unit.K - rest.K  # per Omega^2: geometric stiffness minus softening
         self.skew = unit.G / 2.0  # S^T - S
         self.spin, self.h, self.substeps = spin, period / substeps, substeps
-        n = rest.size
-        x = rest.node_x[1:]
-        radius = beam.hub_radius + x
-        # Consistent loads of rho A (r + x) along u (centrifugal) and along w (Euler force),
-        # lumped at the nodes (radius is linear, so nodal lumping is exact for its resultant).
-        self.f_centrifugal = np.zeros(n)
-        self.f_euler = np.zeros(n)
+        self.n = rest.size
+        # Consistent loads of the distributed rho A (r + x): along u (centrifugal) and w (Euler force).
         l = beam.length / elements
-        weights = np.full(elements, l)
-        weights[-1] = l / 2
-        self.f_centrifugal[rest.u_dofs] = beam.rho_A * radius * weights
-        self.f_euler[rest.w_dofs] = beam.rho_A * radius * weights
-        self.n = n
+        s, weights = np.polynomial.legendre.leggauss(4)
+        self.f_centrifugal = np.zeros(self.n)
+        self.f_euler = np.zeros(self.n)
+        for e in range(elements):
+            for s_g, w_g in zip(0.5 * (s + 1), 0.5 * weights * l):
+                x = (e + s_g) * l
+                q = beam.rho_A * (beam.hub_radius + x) * w_g
+                self.f_euler += q * rest.point_vector(x)
+                for node, shape in ((e, 1 - s_g), (e + 1, s_g)):
+                    if node > 0:
+                        self.f_centrifugal[rest.u_dofs[node - 1]] += q * shape
+        self.acceleration: np.ndarray | None = None
 
-    def _rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def _matrices(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         omega, alpha = self.spin.rate(t), self.spin.acceleration(t)
-        A = state_matrix(self.M, 2 * omega * self.skew + self.D_e, self.K0 + omega**2 * self.K_spin + alpha * self.skew)
-        f = omega**2 * self.f_centrifugal - alpha * self.f_euler
-        return A, np.concatenate([linalg.solve(self.M, f, assume_a="pos"), np.zeros(self.n)])
+        D = 2 * omega * self.skew + self.D_e
+        K = self.K0 + omega**2 * self.K_spin + alpha * self.skew
+        return D, K, omega**2 * self.f_centrifugal - alpha * self.f_euler
 
-    def advance(self, x: np.ndarray, t: float, Bu: np.ndarray) -> np.ndarray:
-        h, eye = self.h, np.eye(2 * self.n)
-        A0, g0 = self._rate(t)
+    def advance(self, x: np.ndarray, t: float, force: np.ndarray) -> np.ndarray:
+        """One control period from state [e'; e] at t under the held nodal force vector."""
+        h, n = self.h, self.n
+        v, u = x[:n].copy(), x[n:].copy()
+        if self.acceleration is None:  # first step after reset: a from the equation of motion
+            D, K, f = self._matrices(t)
+            self.acceleration = linalg.solve(self.M, f + force - D @ v - K @ u, assume_a="pos")
+        a = self.acceleration
         for k in range(self.substeps):
-            A1, g1 = self._rate(t + (k + 1) * h)
-            rhs = (eye + 0.5 * h * A0) @ x + 0.5 * h * (g0 + g1) + h * Bu
-            x = linalg.solve(eye - 0.5 * h * A1, rhs)
-            A0, g0 = A1, g1
-        return x
+            D, K, f = self._matrices(t + (k + 1) * h)
+            predicted_v, predicted_u = v + 0.5 * h * a, u + h * v + 0.25 * h * h * a
+            a = linalg.solve(self.M + 0.5 * h * D + 0.25 * h * h * K, f + force - D @ predicted_v - K @ predicted_u)
+            v, u = predicted_v + 0.5 * h * a, predicted_u + 0.25 * h * h * a
+        self.acceleration = a
+        return np.concatenate([v, u])
 
 
 class ModalPlant(LinearPlant):

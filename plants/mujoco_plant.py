@@ -1,0 +1,474 @@
+"""MuJoCo plant: the beam as a hinge chain of rigid segments on a prescribed-speed hub.
+
+Discretisation (rigid-finite-element split): N equal divisions of length l = L/N; a torsional
+spring k = EI/l sits at the middle of each division, x_j = (j + 1/2) l, and the rigid bodies run
+from spring to spring, so a half division stays welded to the hub (it is left out: a prescribed
+hub makes it inert) and the last body is a half division ending at the tip. Each body carries
+its share of rho*A: mass rho*A*len, centre at its middle, I_zz = m len^2/12 (Euler-Bernoulli, no
+section rotary inertia, as the FE model). This split converges as O(1/N^2), from above; a
+spring at the start of every division would carry a whole division of root compliance and
+converge only as O(1/N). For in-plane (lead-lag) bending all hinges turn about the spin axis z;
+for beam.plane == "flapwise" about the hub-frame -y axis. The segments are axially rigid
+(inextensible: no Coriolis coupling at linear order).
+
+Hub: a hinge about z with huge damping C_HUB and armature J_HUB, driven by the torque
+C_HUB * Omega(t) + J * dOmega/dt: a flywheel whose speed loop (time constant J_HUB / C_HUB =
+10 ms, C_HUB h / J_HUB ~ 1e-3, stable explicit or implicit) holds the hub within 5e-8 rad/s of
+Omega and adds < 1e-7 damping to mode 1 (a soft speed servo would damp it by percents). The beam
+starts on the exact relative equilibrium: straight, hub at Omega(0), zero relative velocities.
+
+Interface: one site actuator per actuator position with refsite on the hub and gear along the
+hub-frame transverse axis (y in-plane, z flapwise: perpendicular to the undeformed beam in the
+rotating frame), one framepos sensor per sensor position relative to the hub site; its
+transverse component is the deflection.
+
+Material damping: Kelvin-Voigt joint damping c_j = beta k_j with beta matched to
+spec.damping_ratio on mode 1 (at spin, where the centrifugal stiffness is undamped). Being
+stiffness-proportional it grows about as omega_k: 2 / 12.6 / 36 / 72 % on modes 1-4 at eta = 3,
+modes >= 5 overdamped. Without material damping there is none at all (no numerical damping
+either: Euler is symplectic).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy import linalg
+
+from plants.beam import InputError, require_positive
+from plants.protocol import (
+    Impulse,
+    InitialCondition,
+    ModalDisplacement,
+    NodalField,
+    PlantDiverged,
+    PlantSpec,
+    TipLoad,
+    check_finite,
+    hermite_interpolate,
+    substeps_per_period,
+)
+
+DEFAULT_SEGMENTS = 24  # modes 1-4 within +0.34 % of the FE model at eta = 0 and 3 (convergence study)
+DEFAULT_INTEGRATOR = "Euler"  # symplectic, no numerical damping, cheapest per step (integrator study)
+C_HUB = 1e8  # N m s: hub speed-loop gain (as damping)
+J_HUB = 1e6  # kg m^2: hub armature, a flywheel against the beam's reaction torque
+_EULERDAMP = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+STEP_MARGIN = 0.9  # default physics step keeps omega_max * h at 90 % of the stability bound
+
+INTEGRATORS = {
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
+}
+# Largest omega*h on the imaginary axis: joint stiffness is explicit in all but "discrete".
+STABILITY_BOUND = {
+    "Euler": 2.0,
+    "implicitfast": 2.0,
+    "implicit": 2.0,
+    "RK4": 2.0 * math.sqrt(2.0),
+    "discrete": math.inf,
+}
+
+_BAD_STATE = [
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+        mujoco.mjtWarning.mjWARN_BADCTRL,  # MuJoCo would zero all ctrl, the hub drive included
+    )
+]
+# Bending plane -> (hub-frame axis of the transverse deflection, beam hinge axis): a positive
+# joint angle deflects the beam along +that axis; the spin is about z either way.
+TRANSVERSE = {"inplane": (1, "0 0 1"), "flapwise": (2, "0 -1 0")}
+_FD_EPS = 1e-6  # rad, rad/s: central differences of MuJoCo's forces
+_NEWTON_TOL = 1e-12  # relative joint-angle update that ends the static solve
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Geometry of the RFE chain: spring positions and rigid-body lengths from the root."""
+
+    length: float
+    spring_x: np.ndarray  # (N,) x of joint j, where body j starts
+    body_length: np.ndarray  # (N,) l, ..., l, l/2
+    stiffness: np.ndarray  # (N,) EI / l
+
+    @classmethod
+    def rfe(cls, spec: PlantSpec, segments: int) -> Chain:
+        if not (isinstance(segments, (int, np.integer)) and segments >= 2):
+            raise InputError(f"segment count must be an integer >= 2, got {segments!r}")
+        L = spec.beam.length
+        l = L / segments
+        spring_x = (np.arange(segments) + 0.5) * l
+        return cls(L, spring_x, np.diff(np.append(spring_x, L)), np.full(segments, spec.beam.EI / l))
+
+    @property
+    def segments(self) -> int:
+        return len(self.spring_x)
+
+    def locate(self, x: float) -> tuple[int, float]:
+        """Body holding material point x and x's offset from that body's joint; body -1 is the
+        half division welded to the hub."""
+        if not (0.0 <= x <= self.length * (1 + 1e-12)):
+            raise InputError(f"position x = {x!r} m lies outside the beam [0, {self.length:g}] m")
+        j = int(np.searchsorted(self.spring_x, x, side="right")) - 1
+        return j, float(x - self.spring_x[j] if j >= 0 else x)
+
+    def levers(self, x: np.ndarray) -> np.ndarray:
+        """(len(x), N) with w(x) = levers @ sin(phi), phi the bodies' angles in the rotating frame."""
+        rows = np.zeros((len(x), self.segments))
+        for k, xk in enumerate(x):
+            j, offset = self.locate(float(xk))
+            if j >= 0:
+                rows[k, :j] = self.body_length[:j]
+                rows[k, j] = offset
+        return rows
+
+
+def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
+    """MJCF of hub + chain generated from the beam data; beam joint damping is set afterwards."""
+    lay, rho_A = spec.layout, spec.beam.rho_A
+    direction, hinge = TRANSVERSE[spec.beam.plane]
+    gear = " ".join("1" if i == direction else "0" for i in range(6))
+    points = {f"act{i}": x for i, x in enumerate(lay.actuator_x)}
+    points |= {f"sen{i}": x for i, x in enumerate(lay.sensor_x)}
+    sites: dict[int, str] = {}
+    for name, x in points.items():
+        j, offset = chain.locate(x)
+        sites[j] = sites.get(j, "") + f'<site name="{name}" pos="{offset!r} 0 0"/>'
+
+    bodies = ""
+    for j in reversed(range(chain.segments)):  # build inside out: each body wraps its successors
+        ln = float(chain.body_length[j])
+        mass = rho_A * ln
+        inertia = mass * ln**2 / 12  # isotropic: only I_zz acts, and it passes MuJoCo's triangle check
+        pos = float(spec.beam.hub_radius + chain.spring_x[0] if j == 0 else chain.body_length[j - 1])
+        bodies = (
+            f'<body name="b{j}" pos="{pos!r} 0 0">'
+            f'<joint name="j{j}" type="hinge" axis="{hinge}" stiffness="{float(chain.stiffness[j])!r}"/>'
+            f'<inertial pos="{ln / 2!r} 0 0" mass="{mass!r}" diaginertia="{inertia!r} {inertia!r} {inertia!r}"/>'
+            f"{sites.get(j, '')}{bodies}</body>"
+        )
+    actuators = "".join(
+        f'<general name="u{i}" site="act{i}" refsite="hubref" gear="{gear}"/>' for i in range(len(lay.actuator_x))
+    )
+    sensors = "".join(
+        f'<framepos name="y{i}" objtype="site" objname="sen{i}" reftype="site" refname="hubref"/>'
+        for i in range(len(lay.sensor_x))
+    )
+    # The hub motor's gear is C_HUB so that ctrl ~ Omega stays below MuJoCo's 1e10 "bad ctrl" limit.
+    return f"""<mujoco model="rotating_beam">
+  <compiler angle="radian"/>
+  <option timestep="{spec.control_period!r}" integrator="{integrator}" gravity="0 0 0">
+    <flag contact="disable" autoreset="disable"/>
+  </option>
+  <worldbody>
+    <body name="hub">
+      <joint name="hub" type="hinge" axis="0 0 1" damping="{C_HUB!r}" armature="{J_HUB!r}"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+      <site name="hubref"/>{sites.get(-1, "")}
+      {bodies}
+    </body>
+  </worldbody>
+  <actuator><motor name="spin" joint="hub" gear="{C_HUB!r}" ctrllimited="false"/>{actuators}</actuator>
+  <sensor>{sensors}</sensor>
+</mujoco>"""
+
+
+def _set_relative_state(data: mujoco.MjData, qpos: np.ndarray, qvel: np.ndarray, omega: float) -> None:
+    """Hub at angle 0 turning at omega; beam joints at (qpos, qvel) relative to it."""
+    data.qpos[0], data.qvel[0] = 0.0, omega
+    data.qpos[1:], data.qvel[1:] = qpos, qvel
+    data.qacc[:] = 0.0
+
+
+def _beam_forces(
+    model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, qvel: np.ndarray, omega: float
+) -> np.ndarray:
+    """Generalised force the beam joints need for zero acceleration with the hub at omega:
+    MuJoCo's inverse dynamics (bias - passive) on the beam rows."""
+    _set_relative_state(data, qpos, qvel, omega)
+    mujoco.mj_inverse(model, data)
+    return data.qfrc_inverse[1:].copy()
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """Prescribed-hub linearisation in the beam joints: M q'' + C q' + K q = Q."""
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    hub_inertia: float  # hub-axis inertia of hub + armature + straight beam [kg m^2]
+
+
+def linearise(model: mujoco.MjModel, omega: float) -> Linearisation:
+    """Central differences of MuJoCo's inverse dynamics about the straight beam at rest relative
+    to the hub at omega. The hub speed is prescribed (its row and column dropped), so the
+    hub-drive settings do not enter."""
+    data = mujoco.MjData(model)
+    n = model.nv - 1
+    K, C = np.empty((n, n)), np.empty((n, n))
+    q0 = zero = np.zeros(n)
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = _FD_EPS
+        K[:, i] = _beam_forces(model, data, q0 + d, zero, omega) - _beam_forces(model, data, q0 - d, zero, omega)
+        C[:, i] = _beam_forces(model, data, q0, d, omega) - _beam_forces(model, data, q0, -d, omega)
+    _set_relative_state(data, q0, zero, omega)
+    mujoco.mj_forward(model, data)
+    full = np.empty((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    return Linearisation(full[1:, 1:], C / (2 * _FD_EPS), K / (2 * _FD_EPS), float(full[0, 0]))
+
+
+def undamped_modes(lin: Linearisation) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies [rad/s] ascending and mass-normalised shapes of (K, M)."""
+    lam, phi = linalg.eigh(0.5 * (lin.K + lin.K.T), lin.M)
+    return np.sqrt(np.maximum(lam, 0.0)), phi
+
+
+def modal_damping(lin: Linearisation) -> np.ndarray:
+    """zeta_k = phi_k^T C phi_k / (2 omega_k), the modal (diagonal) damping ratios, ascending."""
+    omega, phi = undamped_modes(lin)
+    return np.einsum("ik,ij,jk->k", phi, lin.C, phi) / (2 * omega)
+
+
+def kelvin_voigt_beta(lin: Linearisation, stiffness: np.ndarray, zeta: float) -> float:
+    """beta of c_j = beta k_j giving ratio zeta on mode 1: only the joint springs are damped,
+    not the centrifugal stiffness, hence phi^T diag(k) phi rather than omega^2."""
+    omega, phi = undamped_modes(lin)
+    return 2 * zeta * omega[0] / float(phi[:, 0] @ (stiffness * phi[:, 0]))
+
+
+def default_physics_step(control_period: float, omega_max: float, integrator: str) -> float:
+    """Largest step dividing the control period with omega_max h <= STEP_MARGIN * bound."""
+    n = max(1, math.ceil(control_period * omega_max / (STEP_MARGIN * STABILITY_BOUND[integrator])))
+    return control_period / n
+
+
+@dataclass(frozen=True)
+class ChainModel:
+    """A compiled chain, its material damping and its linearisation at spec.spin.omega."""
+
+    chain: Chain
+    model: mujoco.MjModel
+    linearisation: Linearisation  # joint damping included in C
+    beta: float  # Kelvin-Voigt coefficient [s]
+
+
+def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = DEFAULT_INTEGRATOR) -> ChainModel:
+    if integrator not in INTEGRATORS:
+        raise InputError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    chain = Chain.rfe(spec, segments)
+    model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator))
+    lin = linearise(model, spec.spin.omega)
+    beta = kelvin_voigt_beta(lin, chain.stiffness, spec.damping_ratio) if spec.damping_ratio > 0 else 0.0
+    model.dof_damping[1:] = beta * chain.stiffness
+    if beta == 0.0:
+        # Only the hub is damped then, and C_HUB h / J_HUB ~ 1e-3 is stable explicitly: skipping
+        # Euler's implicit-damping factorisation of M + h D saves 20 % (N = 24) to 33 % (N = 48).
+        model.opt.disableflags |= _EULERDAMP
+    damped = Linearisation(lin.M, lin.C + np.diag(model.dof_damping[1:]), lin.K, lin.hub_inertia)
+    return ChainModel(chain, model, damped, beta)
+
+
+class MuJoCoPlant:
+    """The rotating beam as a MuJoCo hinge chain (see the module docstring)."""
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        spec: PlantSpec,
+        *,
+        segments: int = DEFAULT_SEGMENTS,
+        integrator: str = DEFAULT_INTEGRATOR,
+        physics_step: float | None = None,
+    ) -> None:
+        self.spec = spec
+        self.integrator = integrator
+        built = build(spec, segments, integrator)
+        self.chain = built.chain
+        self.model = built.model
+        self.linearisation = built.linearisation
+        self.beta = built.beta
+        if physics_step is None:
+            physics_step = default_physics_step(
+                spec.control_period, float(undamped_modes(self.linearisation)[0][-1]), integrator
+            )
+        self.physics_step = require_positive("physics step", physics_step)
+        self.substeps = substeps_per_period(self.name, spec.control_period, self.physics_step)
+        self.model.opt.timestep = self.physics_step
+        self.data = mujoco.MjData(self.model)
+        self._warning_count = self.data.warning.number  # a view: indexing it is cheap, d.warning[w] is not
+        # Euler's velocity is the half-step one, v_n ~ Omega(t_n - h/2). An implicit hub damper
+        # settles v_n on the mean command less h alpha, an explicit one on the mean command: so
+        # the explicit one gets the command h late (measured rate error / alpha: 6e-6 s -> 3e-7 s).
+        explicit_damper = integrator == "Euler" and self.model.opt.disableflags & _EULERDAMP
+        self._command_delay = self.physics_step if explicit_damper else 0.0
+        sensor_ids = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, f"y{i}") for i in range(len(spec.layout.sensor_x))
+        ]
+        self._direction = TRANSVERSE[spec.beam.plane][0]
+        self._sensor_w = self.model.sensor_adr[sensor_ids] + self._direction  # framepos in the hub frame
+        field_x = np.asarray(spec.layout.field_x)
+        self._field_levers = self.chain.levers(field_x)
+        self._field_body = np.array([self.chain.locate(x)[0] for x in field_x])
+        self._steps = 0
+
+    @property
+    def time(self) -> float:
+        return self._steps * self.spec.control_period
+
+    def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        """Straight beam on the spinning relative equilibrium plus the initial condition;
+        ``seed`` is unused (the plant is deterministic)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self._steps = 0
+        omega0 = self.spec.spin.rate(0.0)
+        zero = np.zeros(m.nv - 1)
+        if isinstance(initial, TipLoad):
+            qpos, qvel = self._static_deflection(initial.force, omega0), zero
+        elif isinstance(initial, ModalDisplacement):
+            qpos, qvel = self._joint_angles(initial.shape), zero
+        elif isinstance(initial, Impulse):
+            qpos, qvel = zero, self._impulse_velocity(initial.x, initial.impulse, omega0)
+        else:
+            raise InputError(f"unknown initial condition {initial!r}")
+        _set_relative_state(d, qpos, qvel, omega0)
+        self._drive_hub()
+        mujoco.mj_forward(m, d)
+        # MuJoCo prints, and writes MUJOCO_LOG.TXT, only on a warning's first occurrence:
+        # counting each once here keeps the log out of the working directory; _check sees > 1.
+        self._warning_count[_BAD_STATE] = 1
+        return self._measure(), {"time": 0.0}
+
+    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Advance one control period with the actuator forces held (zero-order hold)."""
+        u = np.asarray(force, float)
+        if u.shape != (len(self.spec.layout.actuator_x),):
+            raise InputError(f"force must have shape ({len(self.spec.layout.actuator_x)},), got {u.shape}")
+        m, d = self.model, self.data
+        self._drive_hub()
+        d.ctrl[1:] = u
+        mujoco.mj_step(m, d, self.substeps)
+        self._steps += 1
+        # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_sensorPos(m, d)
+        y = self._measure()
+        self._check(y)
+        return y, {"time": self.time}
+
+    def nodal_field(self) -> NodalField:
+        """(w, w') at the design nodes from the chain: w is the rotating-frame y of the material
+        point x on the rigid body holding it, w' that body's angle. With N a multiple of the
+        design elements every node is a body centre, where the body angle is the midpoint-rule
+        estimate of the slope (O(l^2)); the clamp node is on the welded half division: zero."""
+        phi = np.cumsum(self.data.qpos[1:])
+        phi_rate = np.cumsum(self.data.qvel[1:])
+        body, inside = self._field_body, self._field_body >= 0
+        return NodalField(
+            w=self._field_levers @ np.sin(phi),
+            slope=np.where(inside, phi[body], 0.0),
+            w_rate=self._field_levers @ (np.cos(phi) * phi_rate),
+            slope_rate=np.where(inside, phi_rate[body], 0.0),
+        )
+
+    def close(self) -> None:
+        self.model = None
+        self.data = None
+
+    def _drive_hub(self) -> None:
+        """Hub torque C_HUB (Omega + J alpha / C_HUB) at mid-period: balances the damper at
+        Omega(t) and feeds the hub-axis inertia forward, so the damper only trims the error."""
+        t_mid = self.time + 0.5 * self.spec.control_period - self._command_delay
+        spin = self.spec.spin
+        self.data.ctrl[0] = spin.rate(t_mid) + self.linearisation.hub_inertia / C_HUB * spin.acceleration(t_mid)
+
+    def _measure(self) -> np.ndarray:
+        return self.data.sensordata[self._sensor_w].copy()
+
+    def _check(self, y: np.ndarray) -> None:
+        """MuJoCo's own checks run every substep (NaN, Inf or > 1e10 in qpos, qvel, qacc, ctrl);
+        then the protocol's NaN / deflection-bound check on the measurement."""
+        for w in _BAD_STATE:
+            if self._warning_count[w] > 1:
+                info = self.data.warning[w].lastinfo
+                raise PlantDiverged(self.name, self.time, mujoco.mju_warningText(w, info).strip())
+        check_finite(self.name, self.time, y, self.spec.divergence_bound)
+
+    def _transverse_row(self, x: float) -> np.ndarray:
+        """d w(x) / d q_beam at self.data's kinematics: MuJoCo's point Jacobian on the transverse hub axis."""
+        j, offset = self.chain.locate(x)
+        if j < 0:
+            return np.zeros(self.model.nv - 1)
+        d = self.data
+        body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"b{j}")
+        point = d.xpos[body] + d.xmat[body].reshape(3, 3)[:, 0] * offset
+        jacp = np.empty((3, self.model.nv))
+        mujoco.mj_jac(self.model, d, jacp, None, point, body)
+        hub = d.xmat[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "hub")].reshape(3, 3)
+        return hub[:, self._direction] @ jacp[:, 1:]
+
+    def _static_deflection(self, force: float, omega: float) -> np.ndarray:
+        """Solve MuJoCo's own static balance at spin, forces(q) = J(q)^T F e_transverse, by Newton with
+        the tangent stiffness at the straight beam (geometric nonlinearity: a few iterations)."""
+        m, d = self.model, self.data
+        K = self.linearisation.K if omega == self.spec.spin.omega else linearise(m, omega).K
+        zero = np.zeros(m.nv - 1)
+        q = zero.copy()
+        for _ in range(50):
+            residual = _beam_forces(m, d, q, zero, omega) - force * self._transverse_row(self.chain.length)
+            dq = linalg.solve(K, residual)
+            q -= dq
+            if np.max(np.abs(dq)) <= _NEWTON_TOL * max(np.max(np.abs(q)), 1e-300):
+                return q
+        raise PlantDiverged(
+            self.name, 0.0, f"static tip-load solve did not converge (last update {np.max(np.abs(dq)):.3g} rad)"
+        )
+
+    def _joint_angles(self, shape: np.ndarray) -> np.ndarray:
+        """Joint angles giving each body the slope of the Hermite interpolant of (w, w') at its
+        centre: the inverse of nodal_field's slope rule (measured round trip at N = 24 for the
+        12-element design modes 1-3: slope 0.003 / 0.03 / 0.13 %, w 0.06 / 0.5 / 1.5 %, the w
+        error being the welded root half division)."""
+        field_x = np.asarray(self.spec.layout.field_x)
+        shape = np.asarray(shape, float)
+        if shape.shape != (len(field_x), 2):
+            raise InputError(f"modal shape must have shape ({len(field_x)}, 2), got {shape.shape}")
+        centres = self.chain.spring_x + self.chain.body_length / 2
+        _, slope = hermite_interpolate(field_x, shape[:, 0], shape[:, 1], centres)
+        return np.diff(np.arctan(slope), prepend=0.0)
+
+    def _impulse_velocity(self, x: float, impulse: float, omega: float) -> np.ndarray:
+        """Relative velocities M_bb^-1 J^T p: the hub is prescribed, so only the beam block."""
+        _set_relative_state(self.data, np.zeros(self.model.nv - 1), np.zeros(self.model.nv - 1), omega)
+        mujoco.mj_fwdPosition(self.model, self.data)  # mj_jac needs the com-based quantities too
+        return linalg.solve(self.linearisation.M, self._transverse_row(x) * impulse, assume_a="pos")
+
+
+def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS) -> dict:
+    """Bending frequencies of the chain from MuJoCo's prescribed-hub linearisation at
+    spec.spin.omega: lambda = omega_k / sqrt(EI/(rho A L^4)), ascending; inextensible, so no
+    axial modes. "zeta" holds the modal ratios of the joint damping (zeros without damping)."""
+    if not (isinstance(count, (int, np.integer)) and 1 <= count <= segments):
+        raise InputError(f"count must be an integer in 1..{segments} (the chain's modes), got {count!r}")
+    lin = build(spec, segments).linearisation
+    omega = undamped_modes(lin)[0][:count]
+    return {
+        "lambda": (omega / spec.beam.frequency_scale).tolist(),
+        "axial_lambda": [],
+        "omega_rad_s": omega.tolist(),
+        "hz": (omega / (2 * math.pi)).tolist(),
+        "zeta": modal_damping(lin)[:count].tolist(),
+    }
