@@ -94,7 +94,9 @@ def build(scenario: Scenario) -> tuple[Plant, Design]:
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
                     energy_design: Design | None = None) -> RunResult:
-    """Run ``scenario``; a plant and designs may be passed in to reuse them across runs."""
+    """Run ``scenario``; a plant and designs may be passed in to reuse them across runs (the
+    caller then closes the plant)."""
+    owns_plant = plant is None
     if plant is None or design is None:
         built_plant, built_design = build(scenario)
         plant, design = plant or built_plant, design or built_design
@@ -140,7 +142,8 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         interrupted = True
     finally:
         wall = time.perf_counter() - started
-        plant.close()
+        if owns_plant:
+            plant.close()
     kept = max(k + 1 if diverged is None and not interrupted else k, 1)  # step k may be incomplete
     abscissa = None
     if hasattr(plant, "A") and scenario.saturation is None:  # linear plant: exact sampled-loop poles

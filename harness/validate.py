@@ -23,11 +23,18 @@ QUICK_DURATION = 0.1
 REFERENCE = "fe"
 
 # Agreement tolerances against the FE plant, per plant: relative error of lambda_1..4,
-# |closed-loop tip-RMS ratio - 1| and |final residual-energy ratio - 1| (designed schemes, 2 %).
+# |closed-loop tip-RMS ratio - 1| and |log2 of the final residual-energy ratio| (designed
+# schemes, both dampings). lambda: the modal plant is the 12-element mesh (mode 4 +0.05 %),
+# Exudyn's ANCF matches the axial-coupled FE to 0.2 % (issue 5), MuJoCo's inextensible chain
+# converges from above (+0.3 % on mode 4 at N = 24, no Coriolis stretch). Tip RMS over 0.5 s is
+# dominated by mode 1 and its phase drift. Residual energy (modes 5-6) is a small quantity
+# driven by spillover: Exudyn and MuJoCo match their damping on mode 1 only (Kelvin-Voigt, so
+# modes 5-6 are far more damped than the FE plant's 2 %) and their mode-5/6 frequencies differ,
+# so only its order of magnitude is checked for them.
 TOLERANCES = {
-    "modal": {"lambda": 1e-3, "tip_rms": 0.02, "residual_energy": 0.5},
-    "exudyn": {"lambda": 2e-3, "tip_rms": 0.05, "residual_energy": 1.0},
-    "mujoco": {"lambda": 5e-3, "tip_rms": 0.05, "residual_energy": 1.0},
+    "modal": {"lambda": 1e-3, "tip_rms": 1e-3, "residual_energy": 0.25},
+    "exudyn": {"lambda": 2e-3, "tip_rms": 0.05, "residual_energy": 3.0},
+    "mujoco": {"lambda": 5e-3, "tip_rms": 0.05, "residual_energy": 3.0},
 }
 
 
@@ -90,6 +97,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
                               + ("  DIVERGED" if result.diverged else ""))
                     if result.interrupted:
                         raise KeyboardInterrupt
+                plant.close()
     except KeyboardInterrupt:  # write what ran, then let the caller exit 130
         interrupted = True
     recordings = {}
@@ -139,13 +147,16 @@ def agreement(results: dict, frequencies: dict) -> list[Check]:
             continue
         for k, (lam, ref) in enumerate(zip(frequencies[plant], reference)):
             checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / ref - 1, tol["lambda"]))
-        for scheme in ("rotating", "nonrotating", "published"):
-            mine, ref = results.get((plant, scheme, 0.02)), results.get((REFERENCE, scheme, 0.02))
-            if mine is None or ref is None:
-                continue
-            checks.append(Check(plant, f"{scheme} 2% tip-RMS ratio - 1", _ratio(_rms(mine), _rms(ref)), tol["tip_rms"]))
-            checks.append(Check(plant, f"{scheme} 2% final residual-energy ratio - 1",
-                                _ratio(_tail(mine.residual_energy), _tail(ref.residual_energy)), tol["residual_energy"]))
+        for damping in DAMPINGS:
+            for scheme in ("rotating", "nonrotating", "published"):
+                mine, ref = results.get((plant, scheme, damping)), results.get((REFERENCE, scheme, damping))
+                if mine is None or ref is None:
+                    continue
+                label = f"{scheme} zeta={damping:g}"
+                checks.append(Check(plant, f"{label} tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, tol["tip_rms"]))
+                checks.append(Check(plant, f"{label} log2 final residual-energy ratio",
+                                    float(np.log2(_tail(mine.residual_energy) / _tail(ref.residual_energy))),
+                                    tol["residual_energy"]))
     return checks
 
 
@@ -156,10 +167,6 @@ def _rms(result) -> float:
 def _tail(values: np.ndarray) -> float:
     """Mean over the last 10 % of the run (the last sample alone sits on an oscillation)."""
     return float(np.mean(values[-max(1, len(values) // 10):]))
-
-
-def _ratio(a: float, b: float) -> float:
-    return a / b - 1 if b != 0 else float("inf")
 
 
 def _progress(stream, done: int, total: int, text: str) -> None:

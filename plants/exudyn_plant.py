@@ -1,0 +1,530 @@
+"""Exudyn plant: the beam as fully nonlinear ANCF cable elements on a driven rigid hub.
+
+The beam (``ObjectANCFCable2D``, nodes carry position and slope vectors) lives in the inertial
+frame; its root is clamped to a rigid hub whose centre is fixed and whose angle is prescribed:
+at constant spin by a velocity-level coordinate constraint, during a spin-up by the Spin's
+theta(t) at position level (a symbolic, i.e. C++, user function).
+
+Steady state and eigen analysis use the same beam in the rotating frame. ANCF coordinates are
+positions and slope vectors and the mass matrix M is constant, so rotating the frame adds exact
+linear terms: M (q'' + 2 Omega J q' - Omega^2 q) + f_el(q) = f, J the 90-degree rotation of
+every 2-vector. The static solve of that model is the centrifugally stretched equilibrium; it is
+mapped to the inertial frame (theta = 0) with rigid-rotation velocities Omega J q. Its complex
+eigenvalues are the plant's modes, and calibrate the Kelvin-Voigt damping (bendingDamping =
+beta EI, axialDamping = beta EA) on mode 1.
+
+Stepping: one SolveSteps call per control period continues the integration, state and
+generalized-alpha history included; the actuator force is a named symbolic value read by a C++
+load function. SolveSteps refreshes the Jacobian per call, which costs about what it saves in
+Newton iterations (2 per step instead of 5.7): 1.45x one uninterrupted SolveDynamic at 25 us,
+against 1.56x for a pre-step hand-over to a worker thread running one SolveDynamic.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+import os
+
+os.environ.setdefault("EXUDYN_NO_USER_SETTINGS", "1")  # a user's ~/.exudyn/config.json must not change results
+
+import exudyn as exu
+import numpy as np
+from exudyn.advancedUtilities import CreateSymbolicUserFunction
+from exudyn.itemInterface import (
+    LoadForceVector,
+    MarkerBodyPosition,
+    MarkerBodyRigid,
+    MarkerNodeCoordinate,
+    MarkerNodePosition,
+    MarkerNodeRigid,
+    NodePoint2DSlope1,
+    NodePointGround,
+    NodeRigidBody2D,
+    ObjectANCFCable2D,
+    ObjectConnectorCoordinate,
+    ObjectGenericODE2,
+    ObjectJointGeneric,
+    ObjectRigidBody2D,
+)
+
+from plants.beam import Beam, InputError, Spin
+from plants.protocol import (
+    Impulse,
+    InitialCondition,
+    ModalDisplacement,
+    NodalField,
+    PlantDiverged,
+    PlantSpec,
+    TipLoad,
+    check_finite,
+    hermite_interpolate,
+    substeps_per_period,
+)
+
+NAME = "exudyn"
+DEFAULT_PHYSICS_STEP = 25e-6  # s; mode-4 period error ~ -(omega h)^2/12 = -0.24 % at eta = 3
+SPECTRAL_RADIUS = 0.9  # generalized-alpha; 1.0 blows up with index-3 joints on the spinning hub
+CLAMP = (0, 1, 3)  # root node coordinates fixed in the rotating frame: x, y, y' (the stretch x' stays free)
+esym = exu.symbolic
+exu.config.printToConsole = False  # Exudyn's solver banners; failures still raise or return False
+
+
+def _settings() -> exu.SimulationSettings:
+    """Quiet settings (no solution or sensor files, no console output) for every solver here."""
+    s = exu.SimulationSettings()
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.timeIntegration.verboseMode = 0
+    s.staticSolver.verboseMode = 0
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ti = s.timeIntegration
+    ti.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
+    ti.adaptiveStep = False  # a failed Newton must fail the step, not shrink it towards a hang
+    ti.automaticStepSize = False
+    ti.newton.useModifiedNewton = True
+    ti.newton.modifiedNewtonContractivity = 0.1
+    ti.newton.relativeTolerance = 1e-7
+    ti.newton.absoluteTolerance = 1e-6  # a spin-up starts at rest: with 1e-10 the residual ~0 never converges
+    return s
+
+
+def _require_inplane(beam: Beam) -> None:
+    if beam.plane != "inplane":
+        raise InputError(f"the exudyn plant is planar: in-plane (lead-lag) bending only, got plane {beam.plane!r}")
+
+
+def _node_x(beam: Beam, elements: int) -> np.ndarray:
+    """ANCF node positions along the beam from the root [m]."""
+    return np.linspace(0.0, beam.length, elements + 1)
+
+
+def _reference(beam: Beam, elements: int) -> np.ndarray:
+    """Reference ANCF coordinates (x, y, x', y') per node of the straight beam, rotating frame."""
+    q = np.zeros((elements + 1, 4))
+    q[:, 0] = beam.hub_radius + _node_x(beam, elements)
+    q[:, 2] = 1.0
+    return q.ravel()
+
+
+def _add_beam(mbs: exu.MainSystem, beam: Beam, elements: int, beta: float) -> tuple[list, list]:
+    """Nodes and elements of the straight beam along x; Kelvin-Voigt damping beta*EI, beta*EA."""
+    q0 = _reference(beam, elements).reshape(-1, 4)
+    nodes = [mbs.AddNode(NodePoint2DSlope1(referenceCoordinates=list(r))) for r in q0]
+    le = beam.length / elements
+    cables = [
+        mbs.AddObject(
+            ObjectANCFCable2D(
+                nodeNumbers=[a, b],
+                length=le,
+                massPerLength=beam.rho_A,
+                bendingStiffness=beam.EI,
+                axialStiffness=beam.EA,
+                bendingDamping=beta * beam.EI,
+                axialDamping=beta * beam.EA,
+            )
+        )
+        for a, b in itertools.pairwise(nodes)
+    ]
+    return nodes, cables
+
+
+@functools.lru_cache(maxsize=16)
+def _mass_matrix(beam: Beam, elements: int) -> np.ndarray:
+    """Exudyn's (constant) ANCF mass matrix of the free beam (read-only)."""
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    _add_beam(mbs, beam, elements, 0.0)
+    mbs.Assemble()
+    mass = np.array(mbs.ComputeLinearizedSystem(_settings())[0])
+    mass.setflags(write=False)
+    return mass
+
+
+def _skew(n: int) -> np.ndarray:
+    """J: rotation by +90 degrees of every (x, y) pair of an ANCF coordinate vector."""
+    return np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
+
+
+def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float) -> tuple[exu.SystemContainer, exu.MainSystem]:
+    """Beam clamped in the frame rotating at constant omega (centrifugal and Coriolis terms exact),
+    with a transverse tip force; the container owns the system, so keep both."""
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    nodes, _ = _add_beam(mbs, beam, elements, beta)
+    if omega > 0.0:
+        mass = _mass_matrix(beam, elements)
+        n = mass.shape[0]
+        mbs.AddObject(
+            ObjectGenericODE2(
+                nodeNumbers=nodes,
+                massMatrix=np.zeros((n, n)),
+                stiffnessMatrix=-(omega**2) * mass,
+                forceVector=omega**2 * mass @ _reference(beam, elements),  # node coordinates are displacements
+                dampingMatrix=2.0 * omega * mass @ _skew(n),
+            )
+        )
+    ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
+    for c in CLAMP:
+        root = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=c))
+        mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, root]))
+    if tip_force:
+        tip = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
+        mbs.AddLoad(LoadForceVector(markerNumber=tip, loadVector=[0.0, tip_force, 0.0]))
+    mbs.Assemble()
+    return sc, mbs
+
+
+def _solve_static(mbs: exu.MainSystem, settings: exu.SimulationSettings) -> None:
+    if not mbs.SolveStatic(settings, updateInitialValues=True):
+        raise PlantDiverged(NAME, 0.0, "static solve of the steady state did not converge")
+
+
+@functools.lru_cache(maxsize=32)
+def _static_state(beam: Beam, omega: float, elements: int, tip_force: float) -> np.ndarray:
+    """Absolute ANCF coordinates of the static equilibrium in the rotating frame (read-only)."""
+    q = _reference(beam, elements)
+    if omega > 0.0 or tip_force:  # unloaded and at rest the straight beam is the solution
+        _sc, mbs = _rotating_model(beam, omega, elements, 0.0, tip_force)
+        _solve_static(mbs, _settings())
+        q = q + mbs.systemData.GetODE2Coordinates()
+    q.setflags(write=False)
+    return q
+
+
+@functools.lru_cache(maxsize=32)
+def _eigen(beam: Beam, omega: float, elements: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Complex eigenvalues (one per oscillating pair, Im > 0, ascending |s|) and the fraction of each
+    mode's kinetic energy that is axial, linearised about the stretched state (read-only)."""
+    _sc, mbs = _rotating_model(beam, omega, elements, beta, 0.0)
+    settings = _settings()
+    if omega > 0.0:
+        _solve_static(mbs, settings)
+    # the clamp is projected out with Exudyn's SVD nullspace (its constrainedCoordinates path
+    # mis-sizes the complex problem in 1.13.6); eigenvectors come back as N^T x (1 + s)
+    values, vectors = mbs.ComputeODE2Eigenvalues(settings, computeComplexEigenvalues=True, useAbsoluteValues=False)
+    values, vectors = np.asarray(values), np.asarray(vectors)
+    keep = values.imag > 1e-3 * np.abs(values)  # one of each pair; (numerically) overdamped modes dropped
+    order = np.argsort(np.abs(values[keep]))
+    values, vectors = values[keep][order], vectors[:, keep][:, order]
+    # kinetic energy in the x (axial) and y (transverse) components; M = M^ (x) I2 does not couple them
+    mass = _mass_matrix(beam, elements)
+    x, y = np.arange(0, mass.shape[0], 2), np.arange(1, mass.shape[0], 2)
+
+    def energy(i: np.ndarray) -> np.ndarray:
+        return np.real(np.sum(vectors[i].conj() * (mass[np.ix_(i, i)] @ vectors[i]), axis=0))
+
+    axial = energy(x) / (energy(x) + energy(y))
+    values.setflags(write=False)
+    axial.setflags(write=False)
+    return values, axial
+
+
+def _damping_ratios(values: np.ndarray) -> np.ndarray:
+    return -values.real / np.abs(values)
+
+
+@functools.lru_cache(maxsize=32)
+def _kelvin_voigt(beam: Beam, omega: float, elements: int, zeta: float) -> float:
+    """Kelvin-Voigt factor beta [s] (bendingDamping = beta EI, axialDamping = beta EA) giving the
+    first in-plane mode the modal damping ratio zeta at spin omega (secant iteration on
+    Exudyn's complex eigenvalues; zeta is nearly proportional to beta)."""
+    if zeta == 0.0:
+        return 0.0
+
+    def first_mode_zeta(beta: float) -> float:
+        values, axial = _eigen(beam, omega, elements, beta)
+        return float(_damping_ratios(values[axial < 0.5])[0])
+
+    omega_1 = abs(_eigen(beam, omega, elements, 0.0)[0][0])
+    b0, b1 = zeta / omega_1, 2.0 * zeta / omega_1  # 2 zeta / omega_1 is exact for a non-rotating beam
+    f0, f1 = first_mode_zeta(b0) - zeta, first_mode_zeta(b1) - zeta
+    for _ in range(30):
+        if abs(f1) < 1e-7 * zeta:
+            return b1
+        b0, b1, f0 = b1, b1 - f1 * (b1 - b0) / (f1 - f0), f1
+        f1 = first_mode_zeta(b1) - zeta
+    raise RuntimeError(f"exudyn damping calibration did not converge (zeta_1 error {f1:.3g})")
+
+
+def kelvin_voigt_beta(spec: PlantSpec, *, elements: int = 12) -> float:
+    """The plant's Kelvin-Voigt damping factor beta [s] for spec.damping_ratio on mode 1."""
+    return _kelvin_voigt(spec.beam, spec.spin.omega, elements, spec.damping_ratio)
+
+
+def modes(spec: PlantSpec, count: int = 6, *, elements: int = 12) -> dict:
+    """In-plane modes from Exudyn's eigen solver, linearised about the stretched state at
+    spec.spin.omega in the rotating frame (Coriolis and -Omega^2 M included, complex modes).
+    Bending and axial modes are told apart by their shapes, not by index.
+
+    Returns lists: "lambda" (bending, nondimensional omega / sqrt(EI/(rho A L^4)), ascending),
+    "axial_lambda", "omega_rad_s" and "hz" (bending), all undamped, and "damping_ratio" of each
+    bending mode under the plant's Kelvin-Voigt damping (1.0 where a mode no longer oscillates)."""
+    if not (isinstance(count, int) and count >= 1):
+        raise InputError(f"count must be an integer >= 1, got {count!r}")
+    beam = spec.beam
+    _require_inplane(beam)
+    values, axial = _eigen(beam, spec.spin.omega, elements, 0.0)
+    omega_n = values[axial < 0.5][:count].imag
+    zeta = np.zeros_like(omega_n)
+    beta = kelvin_voigt_beta(spec, elements=elements)
+    if beta > 0.0:
+        damped, damped_axial = _eigen(beam, spec.spin.omega, elements, beta)
+        damped = damped[damped_axial < 0.5]
+        for k, w in enumerate(omega_n):  # stiffness-proportional damping keeps |s| = omega_n
+            nearest = damped[np.argmin(np.abs(np.abs(damped) - w))]
+            zeta[k] = _damping_ratios(nearest) if abs(abs(nearest) / w - 1.0) < 0.01 else 1.0
+    return {
+        "lambda": (omega_n / beam.frequency_scale).tolist(),
+        "axial_lambda": (values[axial >= 0.5][:count].imag / beam.frequency_scale).tolist(),
+        "omega_rad_s": omega_n.tolist(),
+        "hz": (omega_n / (2 * math.pi)).tolist(),
+        "damping_ratio": zeta.tolist(),
+    }
+
+
+def _ramp_fraction(spin: Spin, t: esym.Real) -> esym.Real:
+    return esym.min(esym.max(t / spin.ramp_time, 0.0), 1.0)
+
+
+def _symbolic_angle(spin: Spin, t: esym.Real) -> esym.Real:
+    """Spin.angle(t) as a symbolic (C++-evaluated) expression."""
+    if spin.constant:
+        return spin.omega * t
+    s = _ramp_fraction(spin, t)
+    return spin.omega * (spin.ramp_time * (2.5 * s**4 - 3.0 * s**5 + s**6) + esym.max(t - spin.ramp_time, 0.0))
+
+
+def _symbolic_rate(spin: Spin, t: esym.Real) -> esym.Real:
+    """Spin.rate(t) of a spin-up as a symbolic expression."""
+    s = _ramp_fraction(spin, t)
+    return spin.omega * (10.0 * s**3 - 15.0 * s**4 + 6.0 * s**5)
+
+
+def _actuator_function(spin: Spin, force: esym.Real):
+    """Load vector user function: the force perpendicular to the undeformed beam, (-sin, cos) theta(t)."""
+
+    def load(mbs, t, loadVector):
+        theta = _symbolic_angle(spin, t)
+        return [-force * esym.sin(theta), force * esym.cos(theta), 0.0]
+
+    return load
+
+
+def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
+    """Generalized force of a unit transverse (rotating-frame y) point force at x: the ANCF
+    cable's cubic Hermite shape functions, evaluated on the element holding x."""
+    le = beam.length / elements
+    e = min(int(x / le), elements - 1)
+    xi = x / le - e
+    load = np.zeros(4 * (elements + 1))
+    load[4 * e + np.array([1, 3, 5, 7])] = [
+        1 - 3 * xi**2 + 2 * xi**3,
+        le * (xi - 2 * xi**2 + xi**3),
+        3 * xi**2 - 2 * xi**3,
+        le * (xi**3 - xi**2),
+    ]
+    return load
+
+
+def _hermite_maps(x_nodes: np.ndarray, x: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Matrices taking interleaved nodal (w, w') to (w, w') at x: hermite_interpolate, linear."""
+    unit = np.eye(2 * x_nodes.size)
+    columns = [hermite_interpolate(x_nodes, u[0::2], u[1::2], np.asarray(x, float)) for u in unit]
+    return np.array([c[0] for c in columns]).T, np.array([c[1] for c in columns]).T
+
+
+class ExudynPlant:
+    """The beam as ANCF cable elements on a hub with prescribed rotation, integrated by Exudyn
+    (generalized-alpha, spectral radius 0.9) at ``physics_step``; ``beta`` is its Kelvin-Voigt
+    damping factor [s]. See the module docstring."""
+
+    name = NAME
+
+    def __init__(self, spec: PlantSpec, *, elements: int = 12, physics_step: float | None = None) -> None:
+        if not (isinstance(elements, int) and elements >= 1):
+            raise InputError(f"elements must be an integer >= 1, got {elements!r}")
+        self.spec = spec
+        self.elements = elements
+        self.physics_step = DEFAULT_PHYSICS_STEP if physics_step is None else float(physics_step)
+        self._substeps = substeps_per_period(NAME, spec.control_period, self.physics_step)
+        beam = spec.beam
+        _require_inplane(beam)
+        for x in (*spec.layout.actuator_x, *spec.layout.sensor_x):
+            if not 0.0 <= x <= beam.length:
+                raise InputError(f"actuator/sensor position {x:g} m is outside the beam [0, {beam.length:g}] m")
+        self.beta = kelvin_voigt_beta(spec, elements=elements)
+        self._x = _node_x(beam, elements)
+        self._q_ref = _reference(beam, elements)
+        self._sensor_map = _hermite_maps(self._x, spec.layout.sensor_x)[0]
+        self._field_maps = _hermite_maps(self._x, spec.layout.field_x)
+        self._settings = _settings()
+        self._settings.timeIntegration.numberOfSteps = self._substeps
+        self._settings.timeIntegration.endTime = spec.control_period  # fixes the step size
+        self._build()
+        self._solver: exu.MainSolverImplicitSecondOrder | None = None
+        self._steps = 0
+
+    def _build(self) -> None:
+        spec, beam = self.spec, self.spec.beam
+        sc = exu.SystemContainer()
+        mbs = sc.AddSystem()
+        hub = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[0.0, 0.0, 0.0]))
+        hub_body = mbs.AddObject(ObjectRigidBody2D(nodeNumber=hub, mass=beam.rho_A * beam.length, inertia=beam.rho_A * beam.length**3 / 3))
+        nodes, cables = _add_beam(mbs, beam, self.elements, self.beta)
+        ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
+        for c in (0, 1):  # hub centre fixed
+            centre = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=c))
+            mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, centre]))
+        hub_angle = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=2))
+        self._user_functions = []  # symbolic functions must outlive the system that calls them
+        if spec.spin.constant:
+            mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offset=spec.spin.omega, velocityLevel=True))
+        else:
+
+            def angle(mbs, t, itemNumber, lOffset):
+                return _symbolic_angle(spec.spin, t)
+
+            def rate(mbs, t, itemNumber, lOffset):
+                return _symbolic_rate(spec.spin, t)
+
+            drive = [
+                CreateSymbolicUserFunction(mbs, f, name, itemTypeName="ObjectConnectorCoordinate")
+                for f, name in ((angle, "offsetUserFunction"), (rate, "offsetUserFunction_t"))
+            ]
+            mbs.AddObject(
+                ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offsetUserFunction=drive[0], offsetUserFunction_t=drive[1])
+            )
+            self._user_functions += drive
+        mbs.AddObject(
+            ObjectJointGeneric(
+                markerNumbers=[
+                    mbs.AddMarker(MarkerBodyRigid(bodyNumber=hub_body, localPosition=[beam.hub_radius, 0.0, 0.0])),
+                    mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0])),
+                ],
+                constrainedAxes=[1, 1, 0, 0, 0, 1],  # position and slope direction; the root stretch stays free
+            )
+        )
+        self._forces = []  # named symbolic values: set once per control period, read by C++
+        le = beam.length / self.elements
+        for i, x in enumerate(spec.layout.actuator_x):
+            e = min(int(x / le), self.elements - 1)
+            marker = mbs.AddMarker(MarkerBodyPosition(bodyNumber=cables[e], localPosition=[x - e * le, 0.0, 0.0]))
+            force = esym.Real(f"force{i}", 0.0)
+            load = mbs.AddLoad(LoadForceVector(markerNumber=marker, loadVector=[0.0, 0.0, 0.0]))
+            self._user_functions.append(
+                CreateSymbolicUserFunction(mbs, _actuator_function(spec.spin, force), "loadVectorUserFunction", load)
+            )
+            mbs.SetLoadParameter(load, "loadVectorUserFunction", self._user_functions[-1])
+            self._forces.append(force)
+        mbs.Assemble()
+        self._sc, self._mbs = sc, mbs
+        self._hub = mbs.GetNodeODE2Index(hub)
+        first = mbs.GetNodeODE2Index(nodes[0])
+        self._beam = slice(first, first + self._q_ref.size)
+
+    def _initial_state(self, initial: InitialCondition) -> tuple[np.ndarray, np.ndarray]:
+        """Absolute ANCF coordinates and their rates in the rotating frame at t = 0."""
+        beam, omega0 = self.spec.beam, self.spec.spin.rate(0.0)
+        tip_force = float(initial.force) if isinstance(initial, TipLoad) else 0.0
+        q = np.array(_static_state(beam, omega0, self.elements, tip_force))
+        rates = np.zeros_like(q)
+        if isinstance(initial, ModalDisplacement):
+            shape = np.asarray(initial.shape, float)
+            field_x = np.asarray(self.spec.layout.field_x)
+            if shape.shape != (field_x.size, 2):
+                raise InputError(f"modal shape must have shape ({field_x.size}, 2), got {shape.shape}")
+            w, slope = hermite_interpolate(field_x, shape[:, 0], shape[:, 1], self._x)
+            q[5::4] += w[1:]  # y and y' of nodes 1..N; the clamp keeps the root at w = w' = 0
+            q[7::4] += slope[1:]
+        elif isinstance(initial, Impulse):
+            if not 0.0 < initial.x <= beam.length:
+                raise InputError(f"impulse position must be in (0, {beam.length:g}] m, got {initial.x!r}")
+            free = np.setdiff1d(np.arange(q.size), CLAMP)
+            mass = _mass_matrix(beam, self.elements)
+            load = initial.impulse * _transverse_load_vector(beam, self.elements, initial.x)
+            rates[free] = np.linalg.solve(mass[np.ix_(free, free)], load[free])
+        elif not isinstance(initial, TipLoad):
+            raise InputError(f"unknown initial condition {initial!r}")
+        return q, rates
+
+    def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        """Steady spinning state plus ``initial``; the plant is deterministic, ``seed`` is unused."""
+        if self._mbs is None:
+            raise RuntimeError("the exudyn plant is closed")
+        q_rot, rates_rot = self._initial_state(initial)
+        omega0 = self.spec.spin.rate(0.0)
+        sd = self._mbs.systemData
+        q, v = np.zeros(sd.ODE2Size()), np.zeros(sd.ODE2Size())
+        q[self._beam] = q_rot - self._q_ref  # theta(0) = 0: the frames coincide
+        v[self._beam] = rates_rot + omega0 * _skew(q_rot.size) @ q_rot  # plus the rigid rotation
+        v[self._hub + 2] = omega0
+        sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
+        sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
+        for force in self._forces:
+            force.SetValue(0.0)
+        self._steps = 0
+        self._solver = exu.MainSolverImplicitSecondOrder()
+        self._run(lambda: self._solver.InitializeSolver(self._mbs, self._settings), 0.0)
+        return self._sensor_map @ self._rotating_field()[0], {"time": 0.0}
+
+    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Advance one control period with the actuator forces [N] held constant."""
+        if self._solver is None:
+            raise RuntimeError("reset the exudyn plant before stepping it")
+        values = [float(f) for f in np.ravel(force)]
+        if len(values) != len(self._forces):
+            raise InputError(f"expected {len(self._forces)} actuator forces, got {len(values)}")
+        time = (self._steps + 1) * self.spec.control_period
+        if not all(map(math.isfinite, values)):
+            raise PlantDiverged(NAME, time, "non-finite actuator force")
+        for variable, value in zip(self._forces, values, strict=True):
+            variable.SetValue(value)
+        # SolveSteps continues the integration (state and generalized-alpha history) over
+        # [startTime, endTime]; the solver's own time is startTime + index * step, so both are set.
+        it = self._solver.it  # a copy: modify, then assign back
+        it.startTime, it.endTime = self._steps * self.spec.control_period, time
+        self._solver.it = it
+        self._run(lambda: self._solver.SolveSteps(self._mbs, self._settings), time)
+        self._steps += 1
+        value = self._rotating_field()[0]
+        check_finite(NAME, time, value[0::2], self.spec.divergence_bound)
+        return self._sensor_map @ value, {"time": time}
+
+    def _run(self, solve, time: float) -> None:
+        """One solver call; any failure leaves the plant needing a reset."""
+        try:
+            if solve():
+                return
+            reason = "Newton iteration did not converge"
+        except RuntimeError as error:  # exu.SolverError, also for errors raised in user functions
+            reason = f"solver error: {error}"
+        self._solver = None
+        raise PlantDiverged(NAME, time, reason)
+
+    def _rotating_field(self, rates: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """Nodal (w, w') pairs, interleaved, in the rotating (hub) frame; with their rates if asked."""
+        sd = self._mbs.systemData
+        q = sd.GetODE2Coordinates()
+        theta = q[self._hub + 2]
+        c, s = math.cos(theta), math.sin(theta)
+        r = self._q_ref + q[self._beam]  # alternate position and slope vectors
+        value = -s * r[0::2] + c * r[1::2]
+        if not rates:
+            return value, None
+        v = sd.GetODE2Coordinates_t()
+        dr = v[self._beam]
+        return value, -s * dr[0::2] + c * dr[1::2] - v[self._hub + 2] * (c * r[0::2] + s * r[1::2])
+
+    def nodal_field(self) -> NodalField:
+        """w, w' and their rates at the design nodes (rotating frame), Hermite-interpolated from the
+        ANCF nodes, which is exact: the cable's position field is cubic Hermite in x."""
+        value, rate = self._rotating_field(rates=True)
+        w_map, slope_map = self._field_maps
+        return NodalField(w=w_map @ value, slope=slope_map @ value, w_rate=w_map @ rate, slope_rate=slope_map @ rate)
+
+    def close(self) -> None:
+        self._solver = None
+        self._mbs = self._sc = None
+        self._user_functions, self._forces = [], []

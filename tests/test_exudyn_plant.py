@@ -1,0 +1,200 @@
+"""Exudyn ANCF plant: its eigen analysis against the in-house FE model, the steady-state start,
+open-loop agreement with the FE plant, initial conditions, determinism and failure handling."""
+
+import numpy as np
+import pytest
+
+from plants.beam import Beam, InputError, Spin
+from plants.exudyn_plant import ExudynPlant, kelvin_voigt_beta, modes
+from plants.fe_model import natural_frequencies
+from plants.fe_plant import FEPlant
+from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipLoad
+
+BEAM = Beam()
+SPIN = Spin(3 * BEAM.frequency_scale)
+
+
+def tip_history(plant, initial, steps: int, force=lambda k: 0.0) -> np.ndarray:
+    y = [plant.reset(initial)[0][0]]
+    y += [plant.step(np.array([force(k)]))[0][0] for k in range(steps)]
+    return np.array(y)
+
+
+def rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2)))
+
+
+def test_modes_reports_bending_and_axial_modes_apart():
+    m = modes(PlantSpec(spin=SPIN), 6)
+    lam = np.array(m["lambda"])
+    assert lam.size == 6 and np.all(np.diff(lam) > 0)
+    # the first axial mode sits between bending modes 4 and 5 and is not counted as bending
+    assert lam[3] < m["axial_lambda"][0] < lam[4]
+    assert m["axial_lambda"][0] == pytest.approx(147.3, rel=1e-3)
+    np.testing.assert_allclose(m["omega_rad_s"], lam * BEAM.frequency_scale, rtol=1e-12)
+    np.testing.assert_allclose(m["hz"], lam * BEAM.frequency_scale / (2 * np.pi), rtol=1e-12)
+
+
+@pytest.mark.parametrize("elements", [12, 24])
+def test_nonrotating_modes_match_the_fe_model(elements):
+    exudyn = modes(PlantSpec(spin=Spin(0.0)), 4, elements=elements)["lambda"]
+    fe, _ = natural_frequencies(BEAM, 0.0, elements=24, axial=True, count=6)
+    np.testing.assert_allclose(exudyn, fe[:4], rtol=1e-3)
+    np.testing.assert_allclose(exudyn, [3.5160, 22.0345, 61.6972, 120.902], rtol=1e-3)  # exact cantilever
+
+
+def test_spinning_modes_match_the_fe_model_with_coriolis():
+    exudyn = modes(PlantSpec(spin=SPIN), 4)["lambda"]
+    fe, _ = natural_frequencies(BEAM, SPIN.omega, elements=24, axial=True, count=6)
+    # ANCF is linearised about the stretched (0.34 mm longer) beam, the FE about the reference:
+    # they differ by ~0.03 % in every mode
+    np.testing.assert_allclose(exudyn, fe[:4], rtol=2e-3)
+    assert exudyn[0] == pytest.approx(3.7394, abs=2e-4)
+
+
+def test_damping_is_calibrated_on_the_first_mode():
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+    zeta = modes(spec, 4)["damping_ratio"]
+    assert zeta[0] == pytest.approx(0.02, rel=1e-5)
+    # stiffness-proportional (Kelvin-Voigt) damping grows roughly with frequency: 12.6, 36, 72 %
+    assert 0.1 < zeta[1] < zeta[2] < zeta[3] < 1.0
+    assert kelvin_voigt_beta(spec) > 0.0
+    assert kelvin_voigt_beta(PlantSpec(spin=SPIN)) == 0.0
+    assert modes(PlantSpec(spin=SPIN), 4)["damping_ratio"] == [0.0] * 4
+
+
+@pytest.mark.crosssim
+def test_steady_state_start_has_a_small_transient():
+    plant = ExudynPlant(PlantSpec(spin=SPIN))
+    tip = tip_history(plant, TipLoad(0.0), 2000)  # 0.1 s, no load, no control
+    field = plant.nodal_field()
+    plant.close()
+    # the numerical transient of the mapped static equilibrium: 1.4 um at 25 us (~h^2)
+    assert np.abs(tip).max() < 5e-6
+    assert np.abs(field.w).max() < 5e-6 and np.abs(field.w_rate).max() < 5e-3
+
+
+@pytest.mark.crosssim
+def test_tip_load_response_matches_the_fe_plant():
+    spec = PlantSpec(spin=SPIN)
+    exudyn, fe = ExudynPlant(spec), FEPlant(spec, elements=24)
+    steps = round(0.2 / spec.control_period)
+    a, b = tip_history(exudyn, TipLoad(), steps), tip_history(fe, TipLoad(), steps)
+    exudyn.close()
+    assert a[0] == pytest.approx(b[0], rel=1e-3)  # static deflection, ~0.95 mm
+    # mode 1 dominates; its 0.03 % frequency offset (stretched geometry) alone drifts the phase
+    # by 0.013 rad over 0.2 s, ~0.8 % RMS; measured 0.69 %
+    assert rms(a - b) < 0.02 * rms(b)
+
+
+@pytest.mark.crosssim
+def test_spin_up_lag_is_the_quasi_static_euler_force_deflection():
+    spin = Spin(SPIN.omega, ramp_time=0.2)  # slow against mode 1 (30 ms): quasi-static
+    plant = ExudynPlant(PlantSpec(spin=spin))
+    tip = tip_history(plant, TipLoad(0.0), 2000)
+    plant.close()
+    t = np.arange(tip.size) * plant.spec.control_period
+    # Euler force -rho A alpha x on a cantilever: tip deflection 11 q0 L^4 / (120 EI), q0 at the tip
+    expected = np.array([-11 * BEAM.rho_A * spin.acceleration(s) * BEAM.length**5 / (120 * BEAM.EI) for s in t])
+    late = t >= 0.05
+    assert tip[late].mean() == pytest.approx(expected[late].mean(), rel=0.05)
+
+
+def test_impulse_gives_the_fe_velocity_field():
+    spec = PlantSpec(spin=SPIN)
+    initial = Impulse(x=BEAM.length / 6, impulse=0.01)
+    exudyn, fe = ExudynPlant(spec), FEPlant(spec, elements=12)
+    exudyn.reset(initial)
+    fe.reset(initial)
+    a, b = exudyn.nodal_field(), fe.nodal_field()
+    exudyn.close()
+    # same Hermite transverse mass (ANCF's is M^ (x) I2), so M^-1 J agrees to round-off
+    scale = np.abs(b.w_rate).max()
+    np.testing.assert_allclose(a.w_rate, b.w_rate, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(a.slope_rate, b.slope_rate, rtol=0, atol=1e-9 * np.abs(b.slope_rate).max())
+    assert np.abs(a.w).max() < 1e-12
+
+
+@pytest.mark.parametrize("elements", [12, 24])
+def test_modal_displacement_round_trips_through_the_nodal_field(elements):
+    spec = PlantSpec(spin=SPIN)
+    x = np.asarray(spec.layout.field_x)
+    shape = np.stack([1e-3 * (x**2 - x**3 / 3), 1e-3 * (2 * x - x**2)], -1)  # clamped at x = 0
+    plant = ExudynPlant(spec, elements=elements)
+    plant.reset(ModalDisplacement(mode=1, shape=shape))
+    field = plant.nodal_field()
+    plant.close()
+    np.testing.assert_allclose(field.w, shape[:, 0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(field.slope, shape[:, 1], rtol=0, atol=1e-15)
+    assert np.abs(field.w_rate).max() < 1e-12 and np.abs(field.slope_rate).max() < 1e-12
+
+
+@pytest.mark.crosssim
+def test_runs_are_bit_identical_and_plants_independent():
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+    a, b = ExudynPlant(spec), ExudynPlant(spec)
+    force_a, force_b = (lambda k: 5 * np.sin(0.05 * k)), (lambda k: -3.0)
+    first = tip_history(a, TipLoad(), 400, force_a)
+    again = tip_history(a, TipLoad(), 400, force_a)  # same plant after reset
+    # the two plants stepped in turn: their symbolic force values must not mix
+    ya, yb = [a.reset(TipLoad())[0][0]], [b.reset(TipLoad())[0][0]]
+    for k in range(400):
+        ya.append(a.step(np.array([force_a(k)]))[0][0])
+        yb.append(b.step(np.array([force_b(k)]))[0][0])
+    alone_b = tip_history(ExudynPlant(spec), TipLoad(), 400, force_b)
+    a.close()
+    b.close()
+    assert np.array_equal(first, again)
+    assert np.array_equal(first, np.array(ya))
+    assert np.array_equal(np.array(yb), alone_b)
+
+
+@pytest.mark.parametrize("force, reason", [(1e7, "Newton"), (1e9, "beyond the bound")])
+def test_absurd_force_raises_plant_diverged_and_reset_recovers(force, reason, capfd):
+    plant = ExudynPlant(PlantSpec(spin=SPIN))
+    y0, _ = plant.reset(TipLoad())
+    with pytest.raises(PlantDiverged, match=reason) as caught:
+        for _ in range(100):
+            plant.step(np.array([force]))
+    assert caught.value.plant == "exudyn" and caught.value.time > 0
+    assert np.array_equal(plant.reset(TipLoad())[0], y0)
+    plant.close()
+    assert capfd.readouterr() == ("", "")  # Exudyn's failure banner is silenced
+
+
+def test_bad_forces_are_refused():
+    plant = ExudynPlant(PlantSpec(spin=SPIN))
+    plant.reset(TipLoad())
+    with pytest.raises(PlantDiverged, match="non-finite"):
+        plant.step(np.array([np.nan]))
+    with pytest.raises(InputError, match="actuator forces"):
+        plant.step(np.zeros(2))
+    plant.close()
+
+
+def test_flapwise_bending_is_refused():
+    spec = PlantSpec(beam=BEAM.with_plane("flapwise"), spin=SPIN)
+    with pytest.raises(InputError, match="in-plane"):
+        ExudynPlant(spec)
+    with pytest.raises(InputError, match="in-plane"):
+        modes(spec)
+
+
+def test_physics_step_must_divide_the_control_period():
+    with pytest.raises(InputError, match="integer multiple"):
+        ExudynPlant(PlantSpec(spin=SPIN), physics_step=2e-5)  # 50 us / 20 us = 2.5
+    assert ExudynPlant(PlantSpec(spin=SPIN), physics_step=5e-5).physics_step == 5e-5
+
+
+def test_writes_no_files_and_prints_nothing(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.013)  # uncached: calibration, static and eigen solves run here
+    plant = ExudynPlant(spec)
+    plant.reset(TipLoad(7.5))
+    for _ in range(10):
+        plant.step(np.ones(1))
+    modes(spec, 4)
+    plant.close()
+    assert list(tmp_path.iterdir()) == []
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
