@@ -26,15 +26,16 @@ REFERENCE = "fe"
 # |closed-loop tip-RMS ratio - 1| and |log2 of the final residual-energy ratio| (designed
 # schemes, both dampings). lambda: the modal plant is the 12-element mesh (mode 4 +0.05 %),
 # Exudyn's ANCF matches the axial-coupled FE to 0.2 % (issue 5), MuJoCo's inextensible chain
-# converges from above (+0.3 % on mode 4 at N = 24, no Coriolis stretch). Tip RMS over 0.5 s is
-# dominated by mode 1 and its phase drift. Residual energy (modes 5-6) is a small quantity
-# driven by spillover: Exudyn and MuJoCo match their damping on mode 1 only (Kelvin-Voigt, so
-# modes 5-6 are far more damped than the FE plant's 2 %) and their mode-5/6 frequencies differ,
-# so only its order of magnitude is checked for them.
+# converges from above (+0.3 % on mode 4 at N = 24, no Coriolis stretch). Tip RMS over the run
+# is dominated by mode 1 and its phase drift (measured within 0.5 %: 2 % allowed). Residual
+# energy (modes 5-6) is a small quantity driven by spillover, mostly forced response: Exudyn
+# and MuJoCo match their damping on mode 1 only (Kelvin-Voigt, so modes 5-6 are far more damped
+# than the FE plant's 2 %) and their mode-5/6 frequencies differ, so a factor 2 is allowed
+# (measured within a factor 1.4); the modal plant differs only by the modes above 6 (1 %).
 TOLERANCES = {
-    "modal": {"lambda": 1e-3, "tip_rms": 1e-3, "residual_energy": 0.25},
-    "exudyn": {"lambda": 2e-3, "tip_rms": 0.05, "residual_energy": 3.0},
-    "mujoco": {"lambda": 5e-3, "tip_rms": 0.05, "residual_energy": 3.0},
+    "modal": {"lambda": 1e-3, "tip_rms": 1e-3, "residual_energy": 0.05},
+    "exudyn": {"lambda": 2e-3, "tip_rms": 0.02, "residual_energy": 1.0},
+    "mujoco": {"lambda": 5e-3, "tip_rms": 0.02, "residual_energy": 1.0},
 }
 
 
