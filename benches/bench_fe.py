@@ -24,10 +24,10 @@ def main() -> None:
           f"{'modes, eta=3 complex [ms]':>26}")
     for elements in (12, 48, 192):
         fe = assemble(beam, 0.0, elements)
-        t_assemble = best_of(lambda: assemble(beam, 0.0, elements))
-        t_modes = best_of(lambda: natural_frequencies(beam, 0.0, elements=elements, count=4))
-        t_eigh = best_of(lambda: linalg.eigh(fe.K, fe.M))
-        t_complex = best_of(lambda: natural_frequencies(beam, 3 * beam.frequency_scale, elements=elements, count=4), repeat=2)
+        t_assemble = best_of(lambda n=elements: assemble(beam, 0.0, n))
+        t_modes = best_of(lambda n=elements: natural_frequencies(beam, 0.0, elements=n, count=4))
+        t_eigh = best_of(lambda fe=fe: linalg.eigh(fe.K, fe.M))
+        t_complex = best_of(lambda n=elements: natural_frequencies(beam, 3 * beam.frequency_scale, elements=n, count=4), repeat=2)
         print(f"{elements:>8} {t_assemble * 1e3:>14.2f} {t_modes * 1e3:>20.2f} {t_eigh * 1e3:>15.2f} {t_modes / t_eigh:>7.2f} "
               f"{t_complex * 1e3:>26.1f}")
 

@@ -23,7 +23,7 @@ class ModalProjector:
     mass: np.ndarray
 
     @classmethod
-    def for_model(cls, model: ModalModel) -> "ModalProjector":
+    def for_model(cls, model: ModalModel) -> ModalProjector:
         fe = model.fe
         t = fe.transverse_dofs
         M_t = fe.M[np.ix_(t, t)]

@@ -69,6 +69,10 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
     return path
 
 
+def _diverged_note(run: dict) -> str:
+    return f" (diverged at {run['diverged_at']:.3g} s)" if run["diverged"] else ""
+
+
 def write_report(out: Path, payload: dict, results: dict) -> Path:
     figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
     figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
@@ -90,7 +94,7 @@ def write_report(out: Path, payload: dict, results: dict) -> Path:
               "|---|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
-                     f"{' (diverged at %.3g s)' % r['diverged_at'] if r['diverged'] else ''} | {r['tip_rms_first'] * 1e3:.4f} | "
+                     f"{_diverged_note(r)} | {r['tip_rms_first'] * 1e3:.4f} | "
                      f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
     lines += ["", "Recordings: " + ", ".join(f"`rerun {p}`" for p in payload["recordings"].values()), ""]

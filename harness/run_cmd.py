@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from harness.scenario import SCHEMES, Scenario
 from plants.registry import PLANTS
@@ -20,7 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eta", type=float, default=3.0, help="spin eta (default 3)")
     parser.add_argument("--spin-up", type=float, default=0.0, help="quintic spin-up from rest over this many seconds (default 0)")
     parser.add_argument("--control-rate", type=float, default=20000.0, help="controller sampling rate [Hz] (default 20000)")
-    parser.add_argument("--physics-step", type=float, default=None, help="integration step [s] of the exudyn or mujoco plant (default: the plant's)")
+    parser.add_argument("--physics-step", type=float, default=None,
+                        help="integration step [s] of the exudyn or mujoco plant (default: the plant's)")
     parser.add_argument("--delay", type=int, default=0, help="computation delay in samples, 0 or 1 (default 0)")
     parser.add_argument("--saturation", type=float, default=None, help="actuator force limit [N] (default none)")
     parser.add_argument("--out", default="logs/run", help="output folder (default logs/run)")
@@ -33,7 +33,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     if not args.control_rate > 0:
         raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate!r}")
     return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
-                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate, physics_step=args.physics_step, delay_samples=args.delay,
+                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate,
+                    physics_step=args.physics_step, delay_samples=args.delay,
                     saturation=args.saturation)
 
 
@@ -53,10 +54,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
+        diverged = f", diverged at t = {summary['diverged_at']:.4g} s" if summary["diverged"] else ""
         print(f"{scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}: "
               f"tip RMS {summary['tip_rms_first'] * 1e3:.4f} mm -> {summary['tip_rms_last'] * 1e3:.4f} mm, "
-              f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}"
-              f"{', diverged at t = %.4g s' % summary['diverged_at'] if summary['diverged'] else ''}; "
+              f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}{diverged}; "
               f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
         print(f"recording: {rrd}  (open with: rerun {rrd})")
     if result.interrupted:

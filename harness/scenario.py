@@ -47,7 +47,8 @@ class Scenario:
         _check(self.control_period > 0, "control period", self.control_period, "> 0 s")
         _check(self.physics_step is None or self.physics_step > 0, "physics step", self.physics_step, "> 0 s")
         if self.physics_step is not None and self.plant in ("fe", "modal"):
-            raise InputError(f"a physics step applies to the exudyn and mujoco plants only; the {self.plant} plant is exact per control period")
+            raise InputError(f"a physics step applies to the exudyn and mujoco plants only; "
+                             f"the {self.plant} plant is exact per control period")
         _check(self.delay_samples in (0, 1), "delay samples", self.delay_samples, "0 or 1")
         _check(self.saturation is None or self.saturation > 0, "saturation", self.saturation, "> 0 N (or none)")
         _check(self.sensor_noise >= 0, "sensor noise", self.sensor_noise, ">= 0 m")

@@ -77,7 +77,7 @@ class Beam:
         """sqrt(EI / (rho A L^4)) [1/s]: lambda = omega / scale, eta = Omega / scale."""
         return math.sqrt(self.EI / (self.rho_A * self.length**4))
 
-    def with_plane(self, plane: str) -> "Beam":
+    def with_plane(self, plane: str) -> Beam:
         return replace(self, plane=plane)
 
 

@@ -214,7 +214,8 @@ def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.
 def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, stiffness_coeff: float = 0.0) -> np.ndarray:
     """Material damping D_e (eq. 13): modal ratio zeta in every planar mode of (K, M), plus
     Rayleigh alpha M + beta K."""
-    for name, value in (("damping ratio", zeta), ("mass-proportional damping", mass_coeff), ("stiffness-proportional damping", stiffness_coeff)):
+    named = (("damping ratio", zeta), ("mass-proportional damping", mass_coeff), ("stiffness-proportional damping", stiffness_coeff))
+    for name, value in named:
         if not (np.isfinite(value) and value >= 0):
             raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
     D = mass_coeff * fe.M + stiffness_coeff * fe.K

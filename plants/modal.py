@@ -46,7 +46,7 @@ class ModalModel:
         modes = np.asarray(list(modes), int)
         return np.concatenate([modes, modes + self.modes])
 
-    def partition(self, controlled: int) -> "Partition":
+    def partition(self, controlled: int) -> Partition:
         """Significant modes 1..s and residual modes s+1..m (eqs. 28-30), spillover kept."""
         m = self.modes
         if not (isinstance(controlled, (int, np.integer)) and 1 <= controlled <= m):

@@ -34,6 +34,6 @@ def make_plant(name: str, spec: PlantSpec, **options) -> Plant:
     return _member(name, 1)(spec, **options)
 
 
-def plant_modes(name: str, spec: PlantSpec, count: int = 6) -> dict:
+def plant_modes(name: str, spec: PlantSpec, count: int = 6, **options) -> dict:
     """The plant's own modal analysis: {"lambda": [...], "axial_lambda": [...], ...}."""
-    return _member(name, 2)(spec, count)
+    return _member(name, 2)(spec, count, **options)

@@ -24,7 +24,7 @@ SCALE = BEAM.frequency_scale
 
 def test_default_beam_matches_the_paper():
     assert BEAM.rho_A == pytest.approx(1.0, rel=2e-4)
-    assert SCALE == pytest.approx(55.2, rel=1e-3)
+    assert pytest.approx(55.2, rel=1e-3) == SCALE
 
 
 def test_published_exact_values():

@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import mujoco
 import pytest
-
-mujoco = pytest.importorskip("mujoco")
 
 from plants.beam import Beam, InputError, Spin
 from plants.fe_model import assemble, natural_frequencies

@@ -52,3 +52,14 @@ def test_golden_values(quick_validation):
     golden = json.loads(GOLDEN.read_text())
     moved = compare(golden, payload, cross_platform=bool(os.environ.get("GOLDEN_CROSS_PLATFORM")))
     assert not moved, "golden values moved (regenerate with `make golden` if intended):\n" + "\n".join(moved)
+
+
+def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
+    from harness.validate import validation
+    from plants import registry
+
+    monkeypatch.setitem(registry.PLANTS, "exudyn", ("plants.not_installed_simulator", "Plant", "modes"))
+    payload, results = validation(["fe", "exudyn"], 0.005, tmp_path)
+    assert "exudyn" in payload["unavailable"] and "not_installed_simulator" in payload["unavailable"]["exudyn"]
+    assert {r["plant"] for r in payload["runs"]} == {"fe"} and len(payload["runs"]) == 8
+    assert (tmp_path / "validation_zeta0.02.rrd").exists()
