@@ -6,6 +6,7 @@ reset/step. A divergence (PlantDiverged) ends the run early; what ran is kept an
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,7 +148,8 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     kept = max(k + 1 if diverged is None and not interrupted else k, 1)  # step k may be incomplete
     abscissa = None
     if hasattr(plant, "A") and scenario.saturation is None:  # linear plant: exact sampled-loop poles
-        abscissa = float(np.max(np.log(np.abs(discrete_poles(plant, controller))))) / scenario.control_period
+        seen = SimpleNamespace(A=plant.A, B=plant.B * scenario.actuator_gain, C=plant.C * scenario.sensor_gain)
+        abscissa = float(np.max(np.log(np.abs(discrete_poles(seen, controller))))) / scenario.control_period
     fields = fields[:kept]
     modal = energy_projector.modal_state(*fields.transpose(1, 0, 2))
     controlled, residual = energy_parameters(energy_design.model, modal, energy_design.controlled)

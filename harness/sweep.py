@@ -1,0 +1,77 @@
+"""`python -m harness sweep FILE`: spin-rate and model-mismatch sweeps on Dask, stability maps.
+
+The sweep file (TOML, see harness/sweep_spec.py and sweeps/) names a base scenario and the axes,
+as grids or a seeded Monte Carlo sample; every point is a closed-loop run through the harness
+([simulate]) or a batched eigenvalue evaluation of the linear loop ([stability]). Modules:
+
+* harness/sweep_spec.py: the sweep file and its points (hash keys);
+* harness/sweep_linear.py: the vectorised stability path for the fe and modal plants;
+* harness/sweep_exec.py: Dask execution, per-worker caches, the resumable Parquet dataset, progress;
+* harness/sweep_report.py: stability maps, tip-RMS plot, summary.md, worst-point recordings.
+
+Output folder (default logs/sweep/NAME): results/ (the dataset; rerunning skips what is there),
+summary.md, stability_*.png, tip_rms.png, recordings/worst*.rrd, sweep.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from harness.sweep_exec import FLUSH_ROWS, FLUSH_SECONDS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", help="sweep file (TOML), e.g. sweeps/spin_rate.toml")
+    parser.add_argument("--scheduler", metavar="ADDR",
+                        help="address of a running Dask scheduler (tcp://host:8786); its workers need this project "
+                             "importable. Default: an in-process LocalCluster, one worker per core")
+    parser.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    parser.add_argument("--out", help="output folder (default logs/sweep/NAME, NAME from the sweep file)")
+    parser.add_argument("--retry-failed", action="store_true", help="rerun points whose stored row has an error")
+    parser.add_argument("--flush-rows", type=int, default=FLUSH_ROWS,
+                        help=f"time-simulated rows per Parquet part (default {FLUSH_ROWS}; a part is also written "
+                             f"every {FLUSH_SECONDS:g} s); 1 puts every row on disk as it arrives")
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.artifacts import output_dir, write_json
+    from harness.sweep_exec import Dataset, dask_client, pending_points, run_sweep
+    from plants.beam import InputError
+    from harness.sweep_report import (boundaries, plot_stability, plot_tip_rms, record_worst, section_rows,
+                                      write_summary)
+    from harness.sweep_spec import load_sweep
+
+    if args.flush_rows < 1:
+        raise InputError(f"--flush-rows must be an integer >= 1, got {args.flush_rows}")
+    spec = load_sweep(args.file)
+    out = output_dir(args.out or f"logs/sweep/{spec.name}")
+    dataset = Dataset(out / "results")
+    outcome = None
+    if pending_points(spec, dataset, args.retry_failed):
+        with dask_client(args.scheduler, args.workers) as client:
+            outcome = run_sweep(spec, dataset, client, progress=sys.stderr, retry_failed=args.retry_failed,
+                                flush_rows=args.flush_rows)
+    else:
+        print(f"all {len(spec.points)} points already in {dataset.folder}; writing the outputs", file=sys.stderr)
+    keys = {p.key for p in spec.points}
+    rows = [r for r in dataset.rows() if r["key"] in keys]  # rows of points since edited out are left alone
+    figures, found, recordings = [], {}, []
+    for section in spec.sections:
+        rs = section_rows(rows, section)
+        figures.append(plot_stability(rs, section, out / f"stability_{section.name}.png"))
+        if section.name == "simulate":
+            figures.append(plot_tip_rms(rs, section, out / "tip_rms.png"))
+            recordings = record_worst(rs, section.recordings, out / "recordings")
+        found[section.name] = boundaries(rs, section)
+    figures = [f for f in figures if f is not None]
+    summary = write_summary(out / "summary.md", spec, rows, outcome, figures, recordings)
+    write_json(out / "sweep.json", {
+        "name": spec.name, "file": str(spec.path), "points": len(spec.points),
+        "evaluated_now": len(outcome.ran) if outcome else 0, "points_per_s": outcome.points_per_s if outcome else None,
+        "wall_s": outcome.wall_s if outcome else 0.0, "failed_now": outcome.failed if outcome else 0,
+        "boundaries": found, "figures": [str(f) for f in figures], "recordings": [str(p) for p in recordings],
+    })
+    print(summary.read_text())
+    print(f"summary: {summary}\nresults: {dataset.folder}")
+    return 0

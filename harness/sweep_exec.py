@@ -1,0 +1,302 @@
+"""Running a sweep: points as independent Dask tasks, rows appended to a Parquet dataset as they arrive.
+
+Workers keep per-process caches (plants keyed by (plant, PlantSpec), designs by scheme and design
+spin), so each configuration is built once per worker. Every failure stays inside its row: an
+exception, a divergence, or the per-point wall-time limit (checked at every control step). The
+dataset folder holds one small Parquet file per flushed batch, each written to a temporary name
+and renamed, so a kill loses at most the batch in memory; a rerun skips every key on disk.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import uuid
+from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from harness.sweep_linear import LRU, design_for, stability_rows
+from harness.sweep_spec import FIELD_TYPES, Point, SweepSpec
+from plants.beam import InputError
+from plants.protocol import PlantDiverged
+
+CHUNK = 128  # stability points per task: one batched eigvals call each
+FLUSH_ROWS = 32  # simulated rows per Parquet file ...
+FLUSH_SECONDS = 5.0  # ... or sooner, so a kill loses little
+
+RESULT_COLUMNS = {
+    "key": pa.string(), "method": pa.string(), "rpm": pa.float64(),
+    "stable": pa.bool_(), "diverged": pa.bool_(), "timed_out": pa.bool_(), "spectral_abscissa": pa.float64(),
+    "tip_rms_first": pa.float64(), "tip_rms_last": pa.float64(), "tip_rms_reduction_db": pa.float64(),
+    "peak_force": pa.float64(), "residual_energy_last": pa.float64(), "sim_s": pa.float64(),
+    "wall_s": pa.float64(), "error": pa.string(), "finished": pa.float64(),
+}
+
+
+def _arrow_type(kind: str) -> pa.DataType:
+    """The column type of a Scenario field from its annotation ("float | None" is a nullable float)."""
+    return pa.string() if "str" in kind else pa.int64() if kind == "int" else pa.float64()
+
+
+SCHEMA = pa.schema([(name, _arrow_type(kind)) for name, kind in FIELD_TYPES.items()] + list(RESULT_COLUMNS.items()))
+
+
+# ---------------------------------------------------------------- worker side
+
+class PointTimedOut(PlantDiverged):
+    """The per-point wall-time limit ran out (raised from a plant step, so the runner keeps what ran)."""
+
+
+class SweepPlant:
+    """A cached plant as the runner sees it for one point: the wall-time limit is checked every
+    step and close() is left to the cache (the runner folds the gain mismatch into its abscissa)."""
+
+    def __init__(self, plant, deadline: float) -> None:
+        self._plant, self._deadline = plant, deadline
+
+    def __getattr__(self, name: str):
+        return getattr(self._plant, name)  # AttributeError passes through: hasattr(plant, "A") holds
+
+    def step(self, force):
+        if time.perf_counter() > self._deadline:
+            raise PointTimedOut(self._plant.name, getattr(self._plant, "time", math.nan), "per-point time limit reached")
+        return self._plant.step(force)
+
+    def close(self) -> None:
+        pass
+
+
+_PLANTS = LRU(8, on_evict=lambda plant: plant.close())
+
+
+def simulate_point(point: Point, limit: float) -> dict:
+    """Time-simulate one point through the harness; never raises."""
+    from harness.runner import run_closed_loop
+    from plants.registry import make_plant
+
+    started = time.perf_counter()
+    row = point.columns()
+    s = point.scenario
+    try:
+        design = design_for(s)
+        energy = design_for(s, "rotating")
+        spec = s.plant_spec()
+        plant = _PLANTS.get_or_make((s.plant, spec), lambda: make_plant(s.plant, spec))
+        result = run_closed_loop(s, plant=SweepPlant(plant, started + limit), design=design, energy_design=energy)
+        summary = result.summary()
+        timed_out = isinstance(result.diverged, PointTimedOut)
+        first, last = summary["tip_rms_first"], summary["tip_rms_last"]
+        row |= {name: summary[name] for name in ("spectral_abscissa", "tip_rms_first", "tip_rms_last", "peak_force",
+                                                  "residual_energy_last", "sim_s")}
+        row |= {
+            "stable": None if timed_out else summary["stable"],
+            "diverged": summary["diverged"] and not timed_out,
+            "timed_out": timed_out,
+            "tip_rms_reduction_db": 20 * math.log10(first / last) if first > 0 and last > 0 else None,
+            "error": f"timed out: per-point limit {limit:g} s reached at t = {summary['sim_s']:.4g} s of {s.duration:g} s"
+            if timed_out else summary["error"],
+        }
+    except Exception as error:  # noqa: BLE001 - the point's row carries it; the sweep goes on
+        row |= {"error": f"{type(error).__name__}: {error}", "diverged": False, "timed_out": False}
+    row["wall_s"] = time.perf_counter() - started
+    return row
+
+
+# ---------------------------------------------------------------- results on disk
+
+class Dataset:
+    """A folder of Parquet parts; rows keyed by the point hash, the newest row of a key wins."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for stale in self.folder.glob("*.tmp"):  # a write interrupted by a kill
+            stale.unlink()
+
+    def append(self, rows: list[dict]) -> None:
+        if not rows:
+            return
+        now = time.time()
+        table = pa.Table.from_pylist([{**r, "finished": now} for r in rows], schema=SCHEMA)
+        final = self.folder / f"part-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:8]}.parquet"
+        temporary = final.with_suffix(".tmp")
+        pq.write_table(table, temporary)
+        os.replace(temporary, final)  # atomic: a reader sees the whole part or none of it
+
+    def rows(self) -> list[dict]:
+        parts = sorted(self.folder.glob("*.parquet"))
+        if not parts:
+            return []
+        table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+        latest: dict[str, dict] = {}
+        for row in sorted(table.to_pylist(), key=lambda r: r["finished"]):
+            latest[row["key"]] = row
+        return list(latest.values())
+
+
+# ---------------------------------------------------------------- client side
+
+@dataclass
+class Progress:
+    """Points done, failed and time left, as plain lines on a stream (rewritten in place on a TTY).
+
+    Time left sums, per method, the points left times their mean wall time so far over the
+    cluster's threads: a stability point costs ~1 % of a simulated one, so one rate would mislead."""
+
+    total: int
+    skipped: int
+    todo: dict[str, int] = field(default_factory=dict)  # method -> points to evaluate in this run
+    parallel: int = 1
+    stream: TextIO | None = sys.stderr
+    every: float = 1.0
+    done: int = 0
+    failed: int = 0
+    started: float = field(default_factory=time.perf_counter)
+    _shown: float = 0.0
+    _walls: dict[str, list[float]] = field(default_factory=dict)  # method -> [points, summed wall s]
+
+    def update(self, rows: list[dict]) -> None:
+        self.done += len(rows)
+        self.failed += sum(r.get("error") is not None for r in rows)
+        for r in rows:
+            seen = self._walls.setdefault(r["method"], [0, 0.0])
+            seen[0] += 1
+            seen[1] += r.get("wall_s") or 0.0
+        if time.perf_counter() - self._shown >= self.every or self.done + self.skipped == self.total:
+            self.show()
+
+    def seconds_left(self) -> float:
+        elapsed = time.perf_counter() - self.started
+        overall = elapsed / self.done if self.done else math.inf  # s per point, for a method not seen yet
+        left = 0.0
+        for method, count in self.todo.items():
+            seen, wall = self._walls.get(method, (0, 0.0))
+            left += (count - seen) * (wall / seen / self.parallel if seen else overall)
+        return left
+
+    def line(self) -> str:
+        finished = self.done + self.skipped
+        elapsed = time.perf_counter() - self.started
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        left = self.seconds_left()
+        width = 30
+        filled = int(width * finished / self.total) if self.total else width
+        eta = "--:--" if not math.isfinite(left) else time.strftime("%H:%M:%S", time.gmtime(left))
+        skipped = f" ({self.skipped} from earlier runs)" if self.skipped else ""
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} done{skipped}, {self.failed} failed, "
+                f"{rate:.1f} points/s, {eta} left")
+
+    def show(self) -> None:
+        self._shown = time.perf_counter()
+        if self.stream is None:
+            return
+        tty = getattr(self.stream, "isatty", lambda: False)()
+        last = self.done + self.skipped == self.total
+        self.stream.write(("\r" if tty else "") + self.line() + ("\n" if last or not tty else ""))
+        self.stream.flush()
+
+
+@dataclass
+class Outcome:
+    total: int
+    skipped: int
+    ran: list[str]  # keys evaluated in this run, in arrival order
+    failed: int
+    wall_s: float
+
+    @property
+    def points_per_s(self) -> float:
+        return len(self.ran) / self.wall_s if self.wall_s > 0 else math.inf
+
+
+def machine_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator:
+    """A client of the cluster at ``scheduler``, or of an in-process LocalCluster (one
+    single-threaded worker process per core unless ``workers`` says otherwise)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError) as error:
+            raise InputError(f"--scheduler {scheduler!r}: no Dask scheduler reachable there ({error})") from None
+        with client:
+            yield client
+        return
+    count = machine_cores() if workers is None else workers
+    if count < 1:
+        raise InputError(f"--workers must be an integer >= 1, got {count}")
+    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client
+
+
+def pending_points(spec: SweepSpec, dataset: Dataset, retry_failed: bool = False) -> list[Point]:
+    done = {r["key"] for r in dataset.rows() if not (retry_failed and r["error"] is not None)}
+    return [p for p in spec.points if p.key not in done]
+
+
+def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | None = sys.stderr,
+              retry_failed: bool = False, flush_rows: int = FLUSH_ROWS) -> Outcome:
+    """Evaluate every point not yet in ``dataset`` on ``client``'s cluster, appending rows as they come."""
+    from distributed import as_completed
+
+    todo = pending_points(spec, dataset, retry_failed)
+    started = time.perf_counter()
+    # Simulated points one task each, ordered so one configuration's points run close together
+    # (cache hits); stability points in chunks that share one batched eigvals call.
+    simulated = sorted((p for p in todo if p.method == "simulate"), key=_config_order)
+    linear = sorted((p for p in todo if p.method != "simulate"), key=_config_order)
+    meter = Progress(total=len(spec.points), skipped=len(spec.points) - len(todo), stream=progress,
+                     todo=dict(Counter(p.method for p in todo)), parallel=max(1, sum(client.nthreads().values())))
+    meter.show()
+    chunks = [linear[i:i + CHUNK] for i in range(0, len(linear), CHUNK)]
+    futures = {}
+    for chunk in chunks:
+        futures[client.submit(stability_rows, chunk, key=f"sweep-stability-{chunk[0].key}-{len(chunk)}")] = chunk
+    for point in simulated:
+        futures[client.submit(simulate_point, point, spec.per_point_limit, key=f"sweep-point-{point.key}")] = [point]
+    ran, buffer, flushed = [], [], time.perf_counter()
+    try:
+        for future in as_completed(list(futures)):
+            points = futures.pop(future)
+            if future.status == "finished":
+                rows = future.result()
+                rows = rows if isinstance(rows, list) else [rows]
+            else:  # the task itself was lost (worker killed, unpicklable result, ...)
+                error = future.exception()
+                rows = [p.columns() | {"error": f"{type(error).__name__}: {error}"} for p in points]
+            future.release()
+            ran += [r["key"] for r in rows]
+            buffer += rows
+            meter.update(rows)
+            # a stability chunk is a batch of its own; simulated rows are gathered into parts
+            if len(rows) > 1 or len(buffer) >= flush_rows or time.perf_counter() - flushed >= FLUSH_SECONDS:
+                dataset.append(buffer)
+                buffer, flushed = [], time.perf_counter()
+    finally:
+        dataset.append(buffer)  # Ctrl-C: what arrived is kept
+        for future in futures:
+            future.cancel()
+    return Outcome(total=len(spec.points), skipped=meter.skipped, ran=ran, failed=meter.failed,
+                   wall_s=time.perf_counter() - started)
+
+
+def _config_order(point: Point) -> tuple:
+    s = point.scenario
+    return (s.plant, s.damping, s.eta, s.ei_factor, s.rho_a_factor, s.spin_error, s.scheme)

@@ -1,0 +1,172 @@
+"""Vectorised closed-loop stability of many points of the linear plants, without time simulation.
+
+Per point the closed-loop matrix is formed and all of a batch's eigenvalues come from one
+``np.linalg.eigvals`` over the stacked (N, n, n) array. Two loops (the sweep file's ``loop``):
+
+* ``continuous``: plant + continuous observer-controller, eq. 34 with F = -G_c u_hat
+  (controllers.analysis.continuous_closed_loop), the loop the paper analyses; no matrix
+  exponential per point; abscissa = max Re(s).
+* ``sampled``: the DigitalController's loop at its period on the exact ZOH plant, one-sample
+  delay included (controllers.analysis.discrete_closed_loop), the loop whose abscissa the
+  time-simulation path reports; abscissa = max log|z| / T. One expm per point.
+
+The FE plant's matrices come from pieces assembled once: with EI, EA scaled by e and rho A by r,
+M = r M0, K = e K_l + r Omega^2 (K_r1 - M_s1), G = r Omega G_1, and modal damping of (K, M), so
+M^-1 K = M0^-1 ((e/r) K_l + Omega^2 (K_r1 - M_s1)) and B = [M0^-1 b; 0] / r. The modal plant is
+built as the harness builds it (cached per plant configuration). The gain mismatches scale B and C.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+from scipy import linalg
+
+from controllers.analysis import continuous_closed_loop, discrete_closed_loop
+from controllers.design import Design, design_controller
+from controllers.runtime import DigitalController
+from harness.runner import STABILITY_MARGIN
+from harness.scenario import Scenario
+from harness.sweep_spec import Point
+from plants.beam import Beam, Layout
+from plants.fe_model import assemble
+from plants.fe_plant import ModalPlant
+
+FE_ELEMENTS = 24  # FEPlant's default mesh (tests check these matrices against FEPlant's)
+CACHE_SIZE = 64  # plant configurations / designs kept per process
+
+
+class LRU(OrderedDict):
+    """A small least-recently-used cache: get(key, make) builds a missing entry with make()."""
+
+    def __init__(self, size: int = CACHE_SIZE, on_evict=None) -> None:
+        super().__init__()
+        self.size, self.on_evict = size, on_evict
+
+    def get_or_make(self, key, make):
+        if key in self:
+            self.move_to_end(key)
+            return self[key]
+        value = self[key] = make()
+        if len(self) > self.size:
+            _, old = self.popitem(last=False)
+            if self.on_evict:
+                self.on_evict(old)
+        return value
+
+
+_DESIGNS = LRU()
+_CONTROLLERS = LRU()
+_MODAL = LRU()
+_PIECES = LRU(4)
+
+
+def design_for(scenario: Scenario, scheme: str | None = None) -> Design:
+    """The scheme's design on the nominal beam at the scenario's eta, made once per process."""
+    scheme = scheme or scenario.scheme
+    beam, spin, period = scenario.design_beam(), scenario.design_spin(), scenario.control_period
+    return _DESIGNS.get_or_make((scheme, beam, spin, period),
+                                lambda: design_controller(scheme, beam=beam, spin=spin, control_period=period))
+
+
+def controller_for(s: Scenario) -> DigitalController:
+    key = (s.scheme, s.design_beam(), s.design_spin(), s.control_period, s.delay_samples)
+    return _CONTROLLERS.get_or_make(key, lambda: DigitalController(design_for(s), s.control_period, s.delay_samples))
+
+
+@dataclass(frozen=True)
+class FEPieces:
+    """The nominal FE beam's matrices, from which any (eta, EI, rho A, damping) plant is formed."""
+
+    M0: np.ndarray
+    M0_inv: np.ndarray
+    K_elastic: np.ndarray  # K_l (bending and axial), scales with EI (and EA)
+    K_spin: np.ndarray  # K_r1 - M_s1 per Omega^2
+    G_unit: np.ndarray  # Coriolis per Omega
+    load: np.ndarray  # (n, n_act): M0^-1 b
+    sensor: np.ndarray  # (n_sens, n)
+
+    @classmethod
+    def assemble(cls, beam: Beam, layout: Layout, elements: int = FE_ELEMENTS) -> FEPieces:
+        rest, unit = assemble(beam, 0.0, elements, axial=True), assemble(beam, 1.0, elements, axial=True)
+        M0_inv = linalg.inv(rest.M)
+        b = np.stack([rest.point_vector(x) for x in layout.actuator_x], -1)
+        return cls(M0=rest.M, M0_inv=M0_inv, K_elastic=rest.K, K_spin=unit.K - rest.K, G_unit=unit.G, load=M0_inv @ b,
+                   sensor=np.stack([rest.point_vector(x) for x in layout.sensor_x]))
+
+    def matrices(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of FEPlant(scenario.plant_spec()) at constant spin."""
+        spec, nominal = scenario.plant_spec(), scenario.design_beam()
+        e, r = spec.beam.EI / nominal.EI, spec.beam.rho_A / nominal.rho_A
+        omega = spec.spin.omega
+        K = (e / r) * self.K_elastic + omega**2 * self.K_spin  # K / r
+        n = K.shape[0]
+        MinvD = omega * (self.M0_inv @ self.G_unit)
+        if spec.damping_ratio > 0:  # modal damping of (K, M): M^-1 D = psi diag(2 zeta omega_k) psi^T M0
+            lam, psi = linalg.eigh(K, self.M0)
+            MinvD = MinvD + (psi * (2 * spec.damping_ratio * np.sqrt(np.maximum(lam, 0.0)))) @ (psi.T @ self.M0)
+        A = np.block([[-MinvD, -self.M0_inv @ K], [np.eye(n), np.zeros((n, n))]])
+        B = np.vstack([self.load / r, np.zeros_like(self.load)])
+        C = np.hstack([np.zeros_like(self.sensor), self.sensor])
+        return A, B, C
+
+
+def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
+    if scenario.plant == "fe":
+        pieces = _PIECES.get_or_make((scenario.design_beam(), Layout()),
+                                     lambda: FEPieces.assemble(scenario.design_beam(), Layout()))
+        return pieces.matrices(scenario)
+    spec = scenario.plant_spec()
+    plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
+    return plant.A, plant.B, plant.C
+
+
+def loop_matrix(point: Point) -> np.ndarray:
+    """The point's closed-loop matrix (continuous state matrix or sampled transition matrix)."""
+    s = point.scenario
+    A, B, C = plant_matrices(s)
+    loop = SimpleNamespace(A=A, B=B * s.actuator_gain, C=s.sensor_gain * C)  # what the controller sees
+    if point.method == "continuous":
+        return continuous_closed_loop(loop, design_for(s))
+    return discrete_closed_loop(loop, controller_for(s))
+
+
+def abscissae(matrices: list[np.ndarray], methods: list[str], periods: list[float]) -> np.ndarray:
+    """Spectral abscissa [1/s] of each matrix; same-size matrices share one batched eigvals call."""
+    out = np.empty(len(matrices))
+    by_size: dict[int, list[int]] = {}
+    for i, m in enumerate(matrices):
+        by_size.setdefault(m.shape[0], []).append(i)
+    for index in by_size.values():
+        values = np.linalg.eigvals(np.stack([matrices[i] for i in index]))
+        with np.errstate(divide="ignore"):  # a delay's zero poles: log 0 = -inf never sets the max
+            for row, i in enumerate(index):
+                v = values[row]
+                out[i] = v.real.max() if methods[i] == "continuous" else np.log(np.abs(v)).max() / periods[i]
+    return out
+
+
+def stability_rows(points: list[Point]) -> list[dict]:
+    """One result row per point; a point whose design or plant fails is a row with its error."""
+    started = time.perf_counter()
+    rows, matrices, ok = [], [], []
+    for point in points:
+        row = point.columns() | {"error": None}
+        try:
+            matrices.append(loop_matrix(point))
+            ok.append(len(rows))
+        except Exception as error:  # noqa: BLE001 - isolated per point, reported in its row
+            row["error"] = f"{type(error).__name__}: {error}"
+        rows.append(row)
+    values = abscissae(matrices, [points[i].method for i in ok], [points[i].scenario.control_period for i in ok])
+    for i, value in zip(ok, values, strict=True):
+        rows[i] |= {"spectral_abscissa": float(value), "stable": bool(value <= STABILITY_MARGIN)}
+    share = (time.perf_counter() - started) / max(len(points), 1)
+    for row in rows:
+        row["wall_s"] = share
+    return rows

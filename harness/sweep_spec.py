@@ -1,0 +1,300 @@
+"""Sweep files (TOML): a base scenario, the axes, and the points they expand to.
+
+    name = "spin_rate"             # optional; default: the file's stem
+    per_point_limit = 120          # s of wall time per time-simulated point (default 120)
+
+    [base]                         # any Scenario field (harness/scenario.py), or rpm instead of eta
+    duration = 0.1
+
+    [simulate]                     # closed-loop time simulation of every point, any plant
+    recordings = 3                 # .rrd files for this many worst points (default 3)
+    [simulate.grid]                # Cartesian product of the axes
+    eta = { start = 0, stop = 10, num = 11 }     # or { start, stop, step }, a list, or one value
+    scheme = ["rotating", "nonrotating"]
+
+    [stability]                    # vectorised closed-loop eigenvalues, linear plants (fe, modal)
+    loop = "continuous"            # or "sampled": the exact 20 kHz loop, computation delay included
+    [stability.grid]
+    eta = { start = 0, stop = 10, num = 101 }
+    [stability.monte_carlo]        # seeded sample, crossed with the section's grid
+    samples = 500
+    seed = 1
+    ei_factor = { normal = [1.0, 0.05] }         # or { uniform = [low, high] }, { choice = [...] }
+
+An axis is any Scenario field (plant, scheme, damping, eta, ei_factor, rho_a_factor, spin_error,
+actuator_gain, sensor_gain, delay_samples, saturation ("none" for no limit), sensor_noise, ...)
+or rpm. The Monte Carlo sample is drawn once and shared by every grid point, so schemes and spin
+rates are compared on the same perturbed plants.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from harness.scenario import Scenario
+from plants.beam import Beam, InputError
+
+SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop")}
+TOP_LEVEL = ("name", "description", "per_point_limit", "base", *SECTIONS)
+LOOPS = ("continuous", "sampled")
+LINEAR_PLANTS = ("fe", "modal")
+DISTRIBUTIONS = ("uniform", "normal", "choice")
+DEFAULT_LIMIT = 120.0  # s per time-simulated point
+DEFAULT_RECORDINGS = 3
+FIELD_TYPES = {f.name: f.type for f in fields(Scenario)}
+AXES = (*FIELD_TYPES, "rpm")
+SIGNIFICANT = 12  # axis values are rounded to this many digits, so 0.1 * 3 and 0.3 give one key
+
+
+def rpm_to_eta(rpm: float) -> float:
+    return rpm * 2 * math.pi / 60 / Beam().frequency_scale
+
+
+def eta_to_rpm(eta: float) -> float:
+    return eta * Beam().frequency_scale * 60 / (2 * math.pi)
+
+
+@dataclass(frozen=True)
+class Point:
+    """One closed-loop evaluation: a scenario and how it is evaluated (simulate, continuous or sampled loop)."""
+
+    scenario: Scenario
+    method: str
+
+    @property
+    def key(self) -> str:
+        """Hash of the full configuration: the resume key of this point's result row."""
+        text = json.dumps([self.method, self.scenario.key()], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    def columns(self) -> dict:
+        return {"key": self.key, "method": self.method, **self.scenario.key(), "rpm": eta_to_rpm(self.scenario.eta)}
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str  # simulate | stability
+    points: tuple[Point, ...]
+    varying: tuple[str, ...]  # axes that take more than one value, file order (rpm reported as eta)
+    sampled: tuple[str, ...] = ()  # the Monte Carlo axes among them
+    recordings: int = 0
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    name: str
+    path: Path
+    per_point_limit: float
+    sections: tuple[Section, ...]
+
+    @property
+    def points(self) -> list[Point]:
+        return [p for s in self.sections for p in s.points]
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and expand a sweep file; InputError names the bad entry and what is allowed."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as error:
+        raise InputError(f"sweep file {str(path)!r} cannot be read: {error.strerror or error}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"sweep file {str(path)!r} is not valid TOML: {error}") from None
+    return parse_sweep(data, path)
+
+
+def parse_sweep(data: dict, path: Path) -> SweepSpec:
+    where = str(path)
+    _known(data, TOP_LEVEL, where, "key")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name or "/" in name:
+        raise InputError(f"{where}: name must be a non-empty string without '/', got {name!r}")
+    limit = data.get("per_point_limit", DEFAULT_LIMIT)
+    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0:
+        raise InputError(f"{where}: per_point_limit must be a number of seconds > 0, got {limit!r}")
+    base = _table(data, "base", where)
+    _known(base, AXES, f"{where} [base]", "scenario field")
+    base = _with_eta({k: _coerce(k, v, f"{where} [base] {k}") for k, v in base.items()}, f"{where} [base]")
+    _scenario(base, f"{where} [base]")
+    sections = tuple(_section(name_, _table(data, name_, where), base, where) for name_ in SECTIONS if name_ in data)
+    if not sections:
+        raise InputError(f"{where}: no [simulate] or [stability] section; a sweep needs at least one")
+    return SweepSpec(name=name, path=path, per_point_limit=float(limit), sections=sections)
+
+
+def _section(name: str, table: dict, base: dict, where: str) -> Section:
+    here = f"{where} [{name}]"
+    _known(table, SECTIONS[name], here, "key")
+    grid = _table(table, "grid", here)
+    carlo = _table(table, "monte_carlo", here)
+    _known(grid, AXES, f"{here}.grid", "axis")
+    axes = {k: _grid_values(k, v, f"{where} [{name}.grid] {k}") for k, v in grid.items()}
+    samples = _monte_carlo(carlo, f"{where} [{name}.monte_carlo]")
+    both = set(axes) & set(samples)
+    if both:
+        raise InputError(f"{here}: axis {sorted(both)[0]!r} is in both the grid and the monte_carlo table; give it in one")
+    for label, table_ in ((f"{name}.grid", axes), (f"{name}.monte_carlo", samples)):
+        if "rpm" in table_ and ("eta" in axes or "eta" in samples):
+            raise InputError(f"{where} [{label}]: give the spin as eta or as rpm, not both")
+        for axis, values in table_.items():  # each value alone on the base: the error names it
+            for value in dict.fromkeys(values):
+                _scenario(_with_eta({**base, axis: value}, here), f"{where} [{label}] {axis} = {value!r}")
+    method = "simulate" if name == "simulate" else _loop(table.get("loop", "continuous"), here)
+    count = len(next(iter(samples.values()))) if samples else 1
+    points: dict[str, Point] = {}
+    for combo in itertools.product(*axes.values()):
+        for k in range(count):
+            values = {**base, **dict(zip(axes, combo, strict=True)), **{a: v[k] for a, v in samples.items()}}
+            point = Point(_scenario(_with_eta(values, here), f"{here} point {values}"), method)
+            points.setdefault(point.key, point)  # repeated values: one point
+    if name == "stability":
+        for point in points.values():
+            _check_linear(point, here)
+    varying = tuple(dict.fromkeys(_axis_name(a) for a, v in (axes | samples).items() if len(set(v)) > 1))
+    recordings = table.get("recordings", DEFAULT_RECORDINGS) if name == "simulate" else 0
+    if isinstance(recordings, bool) or not isinstance(recordings, int) or recordings < 0:
+        raise InputError(f"{here}: recordings must be an integer >= 0, got {recordings!r}")
+    return Section(name=name, points=tuple(points.values()), varying=varying,
+                   sampled=tuple(_axis_name(a) for a in samples), recordings=recordings)
+
+
+def _axis_name(axis: str) -> str:
+    """The column an axis lands in: rpm becomes eta."""
+    return "eta" if axis == "rpm" else axis
+
+
+def _loop(value, where: str) -> str:
+    if value not in LOOPS:
+        raise InputError(f"{where}: loop must be one of {', '.join(LOOPS)}, got {value!r}")
+    return value
+
+
+def _check_linear(point: Point, where: str) -> None:
+    """The vectorised path needs a constant-spin linear loop: say which entry breaks it."""
+    s = point.scenario
+    if s.plant not in LINEAR_PLANTS:
+        raise InputError(f"{where}: the stability method needs a linear plant ({', '.join(LINEAR_PLANTS)}), "
+                         f"got plant {s.plant!r}; "
+                         "use [simulate] for it")
+    if s.saturation is not None:
+        raise InputError(f"{where}: saturation {s.saturation!r} is not part of a linear loop; "
+                         'use saturation = "none" or [simulate]')
+    if s.spin_up > 0:
+        raise InputError(f"{where}: spin_up {s.spin_up!r} makes the plant time-varying; use spin_up = 0 or [simulate]")
+    if s.delay_samples and point.method == "continuous":
+        raise InputError(f"{where}: delay_samples {s.delay_samples} needs loop = \"sampled\" "
+                         "(the continuous loop has no delay)")
+
+
+def _known(table: dict, allowed, where: str, what: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise InputError(f"{where}: unknown {what} {key!r}; allowed: {', '.join(allowed)}")
+
+
+def _table(data: dict, key: str, where: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: {key} must be a table ([{key}]), got {value!r}")
+    return value
+
+
+def _coerce(axis: str, value, where: str):
+    """A TOML value as the Scenario field's type; floats rounded to SIGNIFICANT digits."""
+    kind = "float" if axis == "rpm" else FIELD_TYPES[axis]
+    if "None" in kind and value == "none":
+        return None
+    if "float" in kind and isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return float(f"{value:.{SIGNIFICANT}g}")
+    if kind == "int" and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if kind == "str" and isinstance(value, str):
+        return value
+    number = "a finite number" + (' or "none"' if "None" in kind else "")
+    allowed = {"str": "a string", "int": "an integer"}.get(kind, number)
+    raise InputError(f"{where}: {value!r} is not {allowed}")
+
+
+def _grid_values(axis: str, spec, where: str) -> list:
+    if isinstance(spec, list):
+        if not spec:
+            raise InputError(f"{where}: an empty list; give at least one value")
+        return [_coerce(axis, v, where) for v in spec]
+    if not isinstance(spec, dict):
+        return [_coerce(axis, spec, where)]
+    _known(spec, ("start", "stop", "num", "step"), where, "range key")
+    if "start" not in spec or "stop" not in spec or ("num" in spec) == ("step" in spec):
+        raise InputError(f"{where}: a range needs start, stop and one of num or step, got {spec!r}")
+    start, stop = (_coerce("rpm", spec[k], f"{where} {k}") for k in ("start", "stop"))
+    if "num" in spec:
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise InputError(f"{where}: num must be an integer >= 1, got {num!r}")
+        values = np.linspace(start, stop, num)
+    else:
+        step = _coerce("rpm", spec["step"], f"{where} step")
+        if step <= 0 or stop < start:
+            raise InputError(f"{where}: a stepped range needs step > 0 and stop >= start, got {spec!r}")
+        values = start + step * np.arange(math.floor((stop - start) / step + 1e-9) + 1)
+    return [_coerce(axis, int(round(v)) if FIELD_TYPES.get(axis) == "int" else float(v), where) for v in values]
+
+
+def _monte_carlo(table: dict, where: str) -> dict[str, list]:
+    """axis -> one drawn value per sample; the same seed always draws the same sample."""
+    if not table:
+        return {}
+    samples, seed = table.get("samples"), table.get("seed", 0)
+    for key, value in (("samples", samples), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "samples" else 0):
+            raise InputError(f"{where}: {key} must be an integer >= {1 if key == 'samples' else 0}, got {value!r}")
+    axes = {k: v for k, v in table.items() if k not in ("samples", "seed")}
+    _known(axes, AXES, where, "axis")
+    if not axes:
+        raise InputError(f"{where}: no axis to sample; add e.g. ei_factor = {{ normal = [1.0, 0.05] }}")
+    rng = np.random.default_rng(seed)
+    drawn = {}
+    for axis, spec in axes.items():
+        here = f"{where} {axis}"
+        if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS):
+            raise InputError(f"{here}: give one distribution, {{ uniform = [low, high] }}, {{ normal = [mean, std] }} "
+                             f"or {{ choice = [values] }}, got {spec!r}")
+        kind, args = next(iter(spec.items()))
+        if not isinstance(args, list) or not args:
+            raise InputError(f"{here}: {kind} takes a non-empty list, got {args!r}")
+        if kind == "choice":
+            options = [_coerce(axis, v, here) for v in args]
+            drawn[axis] = [options[i] for i in rng.integers(len(options), size=samples)]
+            continue
+        a, b = (_coerce("rpm", v, here) for v in args) if len(args) == 2 else (None, None)
+        if a is None or (kind == "uniform" and not b >= a) or (kind == "normal" and not b >= 0):
+            allowed = "[low, high] with high >= low" if kind == "uniform" else "[mean, std] with std >= 0"
+            raise InputError(f"{here}: {kind} takes {allowed}, got {args!r}")
+        if "float" not in FIELD_TYPES.get(axis, "float"):
+            raise InputError(f"{here}: {axis} is not a real number; sample it with {{ choice = [...] }}")
+        values = rng.uniform(a, b, samples) if kind == "uniform" else rng.normal(a, b, samples)
+        drawn[axis] = [_coerce(axis, float(v), here) for v in values]
+    return drawn
+
+
+def _with_eta(values: dict, where: str) -> dict:
+    """rpm given: replaced by the eta of the nominal beam."""
+    if "rpm" not in values:
+        return values
+    values = {k: v for k, v in values.items() if k != "rpm"} | {"eta": _coerce("eta", rpm_to_eta(values["rpm"]), where)}
+    return values
+
+
+def _scenario(values: dict, where: str) -> Scenario:
+    try:
+        return Scenario(**values)
+    except InputError as error:
+        raise InputError(f"{where}: {error}") from None

@@ -1,0 +1,195 @@
+"""Sweeps: the sweep file, the vectorised stability path, a real 2-worker LocalCluster, resume
+after a kill, failure isolation, and bad input."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.scenario import Scenario
+from harness.sweep_exec import Dataset, dask_client, run_sweep, simulate_point
+from harness.sweep_linear import plant_matrices, stability_rows
+from harness.sweep_spec import Point, load_sweep, parse_sweep
+from plants.beam import InputError
+from plants.fe_plant import FEPlant
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def client():
+    with dask_client(workers=2) as c:
+        yield c
+
+
+def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("kwargs", [dict(eta=3.0, damping=0.02),
+                                    dict(eta=7.0, damping=0.01, ei_factor=0.8, rho_a_factor=1.2, spin_error=0.1),
+                                    dict(eta=0.0, damping=0.0)])
+def test_fe_matrices_from_pieces_match_the_assembled_plant(kwargs):
+    s = Scenario(**kwargs)
+    A, B, C = plant_matrices(s)
+    plant = FEPlant(s.plant_spec())
+    for mine, ref in ((A, plant.A), (B, plant.B), (C, plant.C)):
+        assert np.abs(mine - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+VERIFY = [  # (scenario, stable?) incl. gain and EI mismatch, a delay, and scheme 2's eta-25 instability
+    (Scenario(plant="fe", scheme="rotating", eta=3.0), True),
+    (Scenario(plant="fe", scheme="nonrotating", eta=8.0, ei_factor=0.9, actuator_gain=1.3, sensor_gain=0.8), True),
+    (Scenario(plant="modal", scheme="nonrotating", eta=25.0, damping=1e-3), False),
+    (Scenario(plant="fe", scheme="rotating", eta=0.0, delay_samples=1), True),
+]
+
+
+def test_vectorised_stability_agrees_with_time_simulation():
+    simulated = [simulate_point(Point(Scenario(**{**s.key(), "duration": 0.002}), "simulate"), 60.0) for s, _ in VERIFY]
+    sampled = stability_rows([Point(s, "sampled") for s, _ in VERIFY])
+    continuous = stability_rows([Point(s, "continuous") for s, _ in VERIFY if not s.delay_samples])
+    for (_, stable), sim, exact in zip(VERIFY, simulated, sampled, strict=True):
+        assert sim["error"] is None and exact["error"] is None
+        assert sim["stable"] is stable and exact["stable"] is stable
+        assert exact["spectral_abscissa"] == pytest.approx(sim["spectral_abscissa"], rel=1e-6, abs=1e-9)
+    for sim, cont in zip(simulated[:3], continuous, strict=True):  # vs the 20 kHz loop: within ~0.2 %
+        assert cont["stable"] is sim["stable"]
+        assert cont["spectral_abscissa"] == pytest.approx(sim["spectral_abscissa"], rel=0.02, abs=0.05)
+
+
+def test_point_over_its_time_limit_is_a_row_with_its_error():
+    row = simulate_point(Point(Scenario(plant="modal", duration=2.0), "simulate"), 0.01)
+    assert row["timed_out"] and not row["diverged"] and row["stable"] is None
+    assert row["error"].startswith("timed out: per-point limit 0.01 s")
+
+
+SMALL = """
+name = "small"
+[base]
+duration = 0.01
+[simulate]
+recordings = 1
+[simulate.grid]
+plant = ["fe", "modal"]
+scheme = ["rotating", "nonrotating"]
+eta = [0, 6]
+control_period = [5e-5, 1e-3]   # 1 ms: Nyquist 500 Hz, below mode 3 -> the design refuses
+[stability]
+[stability.grid]
+scheme = ["rotating", "nonrotating"]
+eta = { start = 0, stop = 9, num = 10 }
+"""
+
+
+def test_small_sweep_on_a_two_worker_cluster_isolates_failures(client, tmp_path, capsys):
+    path, out = write(tmp_path, SMALL), tmp_path / "out"
+    assert main(["sweep", str(path), "--scheduler", client.scheduler.address, "--out", str(out)]) == 0
+    rows = Dataset(out / "results").rows()
+    spec = load_sweep(path)
+    assert sorted(r["key"] for r in rows) == sorted(p.key for p in spec.points) and len(rows) == 16 + 20
+    failed = [r for r in rows if r["error"] is not None]
+    assert len(failed) == 8 and all(r["control_period"] == 1e-3 for r in failed)
+    assert all("Nyquist 500 Hz" in r["error"] and r["stable"] is None for r in failed)
+    fine = [r for r in rows if r["error"] is None]
+    assert all(r["stable"] for r in fine) and all(r["spectral_abscissa"] < 0 for r in fine)
+    assert all(r["tip_rms_reduction_db"] is not None for r in fine if r["method"] == "simulate")
+    for name in ("summary.md", "stability_simulate.png", "stability_stability.png", "tip_rms.png", "sweep.json"):
+        assert (out / name).stat().st_size > 0
+    assert len(list((out / "recordings").glob("*.rrd"))) == 1
+    assert "x InputError: control period 0.001 s (Nyquist 500 Hz)" in (out / "summary.md").read_text()
+
+
+RESUME = """
+name = "resume"
+[base]
+plant = "modal"
+duration = 0.3
+[simulate]
+recordings = 0
+[simulate.grid]
+scheme = ["rotating", "nonrotating", "off"]
+eta = { start = 0, stop = 7, num = 8 }
+"""
+
+
+def test_resume_after_a_kill_runs_exactly_the_missing_points(client, tmp_path):
+    path, out = write(tmp_path, RESUME), tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    job = subprocess.Popen([sys.executable, "-m", "harness", "sweep", str(path), "--scheduler", client.scheduler.address,
+                            "--out", str(out), "--flush-rows", "1"], cwd=ROOT, env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    dataset_dir = out / "results"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(dataset_dir.glob("*.parquet"))) < 4:
+        time.sleep(0.02)
+    job.send_signal(signal.SIGKILL)
+    job.wait()
+    dataset = Dataset(dataset_dir)
+    done = {r["key"] for r in dataset.rows()}
+    spec = load_sweep(path)
+    every = {p.key for p in spec.points}
+    assert 4 <= len(done) < len(every)
+    outcome = run_sweep(spec, dataset, client, progress=None)
+    assert sorted(outcome.ran) == sorted(every - done) and outcome.skipped == len(done)
+    assert sorted(r["key"] for r in dataset.rows()) == sorted(every)
+    assert run_sweep(spec, dataset, client, progress=None).ran == []  # nothing left: nothing runs
+
+
+def test_monte_carlo_is_seeded_and_shared_across_the_grid(tmp_path):
+    text = """
+[stability]
+[stability.grid]
+scheme = ["rotating", "nonrotating"]
+[stability.monte_carlo]
+samples = 5
+seed = 7
+ei_factor = { normal = [1.0, 0.05] }
+rho_a_factor = { uniform = [0.95, 1.05] }
+"""
+    a, b = (load_sweep(write(tmp_path, text, f"{n}.toml")) for n in "ab")
+    assert [p.key for p in a.points] == [p.key for p in b.points] and len(a.points) == 10
+    factors = [(p.scenario.ei_factor, p.scenario.rho_a_factor) for p in a.points]
+    assert factors[:5] == factors[5:] and len(set(factors)) == 5
+    assert a.sections[0].sampled == ("ei_factor", "rho_a_factor")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[simulate.grid]\nspeed = [1]", "unknown axis 'speed'; allowed: plant, scheme"),
+    ("[simulate.grid]\neta = [-1]", "[simulate.grid] eta = -1.0: eta must be >= 0, got -1.0"),
+    ("[simulate.grid]\neta = ['fast']", "[simulate.grid] eta: 'fast' is not a finite number"),
+    ("[simulate.grid]\nscheme = ['magic']", "scheme must be one of rotating, nonrotating, published, off, got 'magic'"),
+    ("[simulate.grid]\ndelay_samples = [2]", "delay samples must be 0 or 1, got 2"),
+    ("[stability.grid]\nplant = ['exudyn']", "the stability method needs a linear plant (fe, modal), got plant 'exudyn'"),
+    ("[stability.grid]\ndelay_samples = [1]", "delay_samples 1 needs loop = \"sampled\""),
+    ("[stability]\nloop = 'exact'", "loop must be one of continuous, sampled, got 'exact'"),
+    ("[stability.monte_carlo]\nsamples = 3\nei_factor = { gauss = [1, 0.1] }", "ei_factor: give one distribution"),
+    ("[simulate.grid]\neta = { start = 0, stop = 1 }", "a range needs start, stop and one of num or step"),
+    ("[base]\nplant = 'fe'", "no [simulate] or [stability] section"),
+    ("[simulate]\ncolour = 1", "unknown key 'colour'; allowed: grid, monte_carlo, recordings"),
+])
+def test_bad_sweep_files_name_the_value_and_what_is_allowed(tmp_path, text, message):
+    import tomllib
+
+    with pytest.raises(InputError) as caught:
+        parse_sweep(tomllib.loads(text), tmp_path / "bad.toml")
+    assert message in str(caught.value) and "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("content, message", [(None, "cannot be read: No such file or directory"),
+                                              ("eta = = 1", "is not valid TOML")])
+def test_unreadable_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, content, message):
+    path = tmp_path / "sweep.toml"
+    if content is not None:
+        path.write_text(content)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("python -m harness sweep: error: sweep file") and message in err and "\n" not in err
