@@ -1,21 +1,11 @@
 """Assemble-and-solve time of the FE model for 12, 48 and 192 elements, as a ratio to a plain
 scipy.linalg.eigh on the same assembled (K, M): the assembly and classification overhead."""
 
-import time
-
 from scipy import linalg
+from timing import best_of
 
 from plants.beam import Beam
 from plants.fe_model import assemble, natural_frequencies
-
-
-def best_of(fn, repeat: int = 5) -> float:
-    times = []
-    for _ in range(repeat):
-        started = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - started)
-    return min(times)
 
 
 def main() -> None:
@@ -24,9 +14,9 @@ def main() -> None:
           f"{'modes, eta=3 complex [ms]':>26}")
     for elements in (12, 48, 192):
         fe = assemble(beam, 0.0, elements)
-        t_assemble = best_of(lambda n=elements: assemble(beam, 0.0, n))
-        t_modes = best_of(lambda n=elements: natural_frequencies(beam, 0.0, elements=n, count=4))
-        t_eigh = best_of(lambda fe=fe: linalg.eigh(fe.K, fe.M))
+        t_assemble = best_of(lambda n=elements: assemble(beam, 0.0, n), repeat=5)
+        t_modes = best_of(lambda n=elements: natural_frequencies(beam, 0.0, elements=n, count=4), repeat=5)
+        t_eigh = best_of(lambda fe=fe: linalg.eigh(fe.K, fe.M), repeat=5)
         t_complex = best_of(lambda n=elements: natural_frequencies(beam, 3 * beam.frequency_scale, elements=n, count=4), repeat=2)
         print(f"{elements:>8} {t_assemble * 1e3:>14.2f} {t_modes * 1e3:>20.2f} {t_eigh * 1e3:>15.2f} {t_modes / t_eigh:>7.2f} "
               f"{t_complex * 1e3:>26.1f}")

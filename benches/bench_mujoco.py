@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
-from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -17,6 +15,7 @@ from plants.beam import Beam, Spin
 from plants.fe_model import natural_frequencies
 from plants.mujoco_plant import STABILITY_BOUND, MuJoCoPlant, modal_damping, modes, undamped_modes
 from plants.protocol import PlantSpec, TipLoad
+from timing import best_of
 
 BEAM = Beam()
 SCALE = BEAM.frequency_scale
@@ -24,15 +23,6 @@ SCALE = BEAM.frequency_scale
 
 def fmt(values: np.ndarray, spec: str) -> str:
     return " ".join(f"{v:{spec}}" for v in values)
-
-
-def best_of(fn: Callable[[], None], repeat: int = 3) -> float:
-    times = []
-    for _ in range(repeat):
-        started = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - started)
-    return min(times)
 
 
 def stepping_times(plant: MuJoCoPlant, seconds: float, repeat: int = 3) -> tuple[float, float, float]:

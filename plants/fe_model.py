@@ -260,6 +260,14 @@ def undamped_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
     return np.abs(values), vectors[fe.size :]
 
 
+def spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve A x = b for symmetric positive definite A, Jacobi-scaled first: the u, w and w'
+    DOFs differ in scale by ~1e4, and scaling keeps the result reproducible to round-off."""
+    scale = 1.0 / np.sqrt(np.diag(A))
+    scaled = linalg.solve(A * scale[:, None] * scale[None, :], (b.T * scale).T, assume_a="pos")
+    return (scaled.T * scale).T
+
+
 def state_matrix(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> np.ndarray:
     """A-bar of eq. 21 for the state [e'; e]."""
     n = M.shape[0]

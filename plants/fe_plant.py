@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg
 
-from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, state_matrix
+from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, state_matrix
 from plants.modal import ModalModel, modal_model
 from plants.protocol import (
     Impulse,
@@ -124,7 +124,7 @@ class FEPlant(LinearPlant):
         C = np.hstack([np.zeros((len(spec.layout.sensor_x), n)), np.stack([fe.point_vector(x) for x in spec.layout.sensor_x])])
 
         def load(x: float) -> np.ndarray:
-            return np.concatenate([linalg.solve(fe.M, fe.point_vector(x), assume_a="pos"), np.zeros(n)])
+            return np.concatenate([spd_solve(fe.M, fe.point_vector(x)), np.zeros(n)])
 
         def from_field(shape: np.ndarray) -> np.ndarray:
             return np.concatenate([np.zeros(n), _shape_to_dofs(fe, spec.layout.field_x, shape)])
@@ -136,15 +136,17 @@ class FEPlant(LinearPlant):
             self.physics_step = spec.control_period / spinup_substeps
 
     def initial_state(self, initial: InitialCondition) -> np.ndarray:
-        if self.spec.spin.constant:
-            return super().initial_state(initial)
-        self._spinup.acceleration = None  # recomputed from the new state on the first step
-        if not isinstance(initial, TipLoad):
-            return super().initial_state(initial)
-        # spin-up starts at rest: the tip load deflects the unstretched, non-rotating beam
-        n = self.fe.size
-        static = linalg.solve(self._spinup.K0, self.fe.point_vector(self.spec.beam.length) * initial.force, assume_a="pos")
-        return np.concatenate([np.zeros(n), static])
+        """Static and impulsive starts solved with K and M directly: the state matrix holds
+        M^-1 K (condition ~1e14), which would leave ~1e-8 of round-off in the start."""
+        n, spinning_up = self.fe.size, not self.spec.spin.constant
+        if spinning_up:
+            self._spinup.acceleration = None  # recomputed from the new state on the first step
+        if isinstance(initial, TipLoad):  # spin-up starts at rest: the unstretched beam's stiffness
+            K = self._spinup.K0 if spinning_up else self.fe.K
+            return np.concatenate([np.zeros(n), spd_solve(K, self.fe.point_vector(self.spec.beam.length) * initial.force)])
+        if isinstance(initial, Impulse):
+            return np.concatenate([spd_solve(self.fe.M, self.fe.point_vector(initial.x) * initial.impulse), np.zeros(n)])
+        return super().initial_state(initial)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:
