@@ -6,6 +6,7 @@ paper's beam at eta = 3, then agreement checks of each plant against the full-or
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from dataclasses import dataclass
@@ -125,19 +126,14 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
     }, results
 
 
-_DESIGNS: dict = {}
-
-
+@functools.cache
 def _design(scheme: str):
     """Designs depend only on the scheme here (nominal beam, eta = 3): make each once."""
-    if scheme not in _DESIGNS:
-        from controllers.design import design_controller
-        from harness.scenario import Scenario
+    from controllers.design import design_controller
+    from harness.scenario import Scenario
 
-        nominal = Scenario(scheme=scheme)
-        _DESIGNS[scheme] = design_controller(scheme, beam=nominal.design_beam(), spin=nominal.design_spin(),
-                                             control_period=nominal.control_period)
-    return _DESIGNS[scheme]
+    nominal = Scenario(scheme=scheme)
+    return design_controller(scheme, beam=nominal.design_beam(), spin=nominal.design_spin(), control_period=nominal.control_period)
 
 
 def agreement(results: dict, frequencies: dict) -> list[Check]:
