@@ -500,6 +500,10 @@ class ExudynPlant:
             reason = "Newton iteration did not converge"
         except RuntimeError as error:  # exu.SolverError, also for errors raised in user functions
             reason = f"solver error: {error}"
+        except SystemError as error:  # Ctrl-C inside the C++ solver arrives wrapped like this
+            if isinstance(error.__context__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            raise
         self._solver = None
         raise PlantDiverged(NAME, time, reason)
 

@@ -198,3 +198,17 @@ def test_writes_no_files_and_prints_nothing(tmp_path, monkeypatch, capfd):
     assert list(tmp_path.iterdir()) == []
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_ctrl_c_inside_the_solver_reaches_the_harness_as_keyboard_interrupt():
+    """Exudyn's C++ solver hands Python's pending KeyboardInterrupt back wrapped in a SystemError."""
+    plant = ExudynPlant(PlantSpec())
+
+    def interrupted_solve():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise SystemError("SolveSteps returned a result with an exception set") from None
+
+    with pytest.raises(KeyboardInterrupt):
+        plant._run(interrupted_solve, 0.0)
