@@ -1,4 +1,5 @@
-"""`validate --quick` end to end (the main job, in its CI form) and the golden regression values."""
+"""`validate --quick` end to end (the main job and the cross-simulator agreement, in their CI form)
+and the golden regression values. The full-length form is in test_long.py (--long)."""
 
 import json
 import os
@@ -23,13 +24,16 @@ def quick_validation(tmp_path_factory):
     return out, done
 
 
+@pytest.mark.crosssim
 def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
     out, done = quick_validation
     payload = json.loads((out / "validation.json").read_text())
     assert not payload["unavailable"], payload["unavailable"]
     assert len(payload["runs"]) == 4 * 4 * 2
     assert {r["plant"] for r in payload["runs"]} == {"fe", "modal", "exudyn", "mujoco"}
-    assert payload["agreement"] and all("pass" in c for c in payload["agreement"])
+    assert len(payload["agreement"]) == 3 * 16  # modal, exudyn, mujoco against fe
+    failed = [c for c in payload["agreement"] if not c["pass"]]
+    assert not failed, failed
     report = (out / "report.md").read_text()
     assert "Agreement with the full-order FE plant" in report
     for name in ("tip_rotating.png", "residual_energy_zeta0.02.png", "validation_zeta0.rrd", "validation_zeta0.02.rrd"):
@@ -37,6 +41,7 @@ def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
     assert "rerun " in done.stdout
 
 
+@pytest.mark.crosssim
 def test_designed_schemes_stable_on_every_plant_with_damping(quick_validation):
     out, _ = quick_validation
     payload = json.loads((out / "validation.json").read_text())
