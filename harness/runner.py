@@ -5,6 +5,7 @@ reset/step. A divergence (PlantDiverged) ends the run early; what ran is kept an
 
 from __future__ import annotations
 
+import functools
 import time
 from types import SimpleNamespace
 from dataclasses import dataclass
@@ -16,6 +17,7 @@ from controllers.runtime import DigitalController
 from controllers.analysis import discrete_poles, energy_parameters
 from harness.projection import ModalProjector
 from harness.scenario import Scenario
+from plants.beam import Beam, Spin
 from plants.protocol import Plant, PlantDiverged
 from plants.registry import make_plant
 
@@ -81,16 +83,24 @@ class RunResult:
         }
 
 
+@functools.lru_cache(maxsize=64)
+def _design(scheme: str, beam: Beam, spin: Spin, period: float) -> Design:
+    return design_controller(scheme, beam=beam, spin=spin, control_period=period)
+
+
+def design_for(scenario: Scenario, scheme: str | None = None) -> Design:
+    """The scheme's design on the nominal beam at the scenario's spin, made once per process
+    (designs are read-only: runs, validation and sweep workers share them)."""
+    return _design(scheme or scenario.scheme, scenario.design_beam(), scenario.design_spin(), scenario.control_period)
+
+
 def energy_basis(scenario: Scenario) -> Design:
     """The rotating design (scheme 1 model): one modal basis for R_s, R_r across all plants."""
-    return design_controller("rotating", beam=scenario.design_beam(), spin=scenario.design_spin(), control_period=scenario.control_period)
+    return design_for(scenario, "rotating")
 
 
 def build(scenario: Scenario) -> tuple[Plant, Design]:
-    design = design_controller(
-        scenario.scheme, beam=scenario.design_beam(), spin=scenario.design_spin(), control_period=scenario.control_period
-    )
-    return make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options()), design
+    return make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options()), design_for(scenario)
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
@@ -121,22 +131,22 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     started = time.perf_counter()
     diverged = None
     interrupted = False
-    k = 0
+    complete = 0  # rows fully recorded: a divergence or Ctrl-C keeps exactly these
+    sensor_gain, actuator_gain = scenario.sensor_gain, scenario.actuator_gain
     y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
     controller.reset()
     try:
-        while True:
+        for k in range(n + 1):
             times[k], tips[k] = info["time"], y[0]
             f = plant.nodal_field()
             row = fields[k]
             row[0], row[1], row[2], row[3] = f.w, f.slope, f.w_rate, f.slope_rate
-            force = controller.step(scenario.sensor_gain * y + noise[k])
+            force = controller.step(sensor_gain * y + noise[k])
             estimates[k] = controller.estimate
             forces[k] = force
-            if k == n:
-                break
-            y, info = plant.step(scenario.actuator_gain * force)
-            k += 1
+            complete = k + 1
+            if k < n:
+                y, info = plant.step(actuator_gain * force)
     except PlantDiverged as error:
         diverged = error
     except KeyboardInterrupt:  # keep what ran; the caller writes it and exits 130
@@ -145,7 +155,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         wall = time.perf_counter() - started
         if owns_plant:
             plant.close()
-    kept = max(k + 1 if diverged is None and not interrupted else k, 1)  # step k may be incomplete
+    kept = max(complete, 1)
     abscissa = None
     if hasattr(plant, "A") and scenario.saturation is None:  # linear plant: exact sampled-loop poles
         seen = SimpleNamespace(A=plant.A, B=plant.B * scenario.actuator_gain, C=plant.C * scenario.sensor_gain)

@@ -4,6 +4,7 @@ The design is always made from the nominal model; the mismatch factors perturb t
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, replace
 
@@ -89,7 +90,7 @@ class Scenario:
                 mode = int(value)
                 if not 1 <= mode <= 6:
                     raise ValueError
-                return ModalDisplacement(mode=mode, shape=mode_shape(self, mode))
+                return ModalDisplacement(mode=mode, shape=mode_shape(self.design_beam(), self.design_spin(), mode))
         except ValueError:
             pass
         raise InputError(
@@ -112,18 +113,22 @@ def _check(ok: bool, name: str, value, allowed: str) -> None:
 MODE_TIP_DEFLECTION = 1e-3  # m: a mode:K start has this tip deflection
 
 
-def mode_shape(scenario: Scenario, mode: int):
-    """(w, w') of rotating design mode K at the design nodes, scaled to a 1 mm tip deflection."""
+@functools.lru_cache(maxsize=32)
+def mode_shape(beam: Beam, spin: Spin, mode: int):
+    """(w, w') of rotating design mode K at the design nodes, scaled to a 1 mm tip deflection
+    (cached: a scenario parses its initial condition when made and again when run)."""
     import numpy as np
 
     from plants.fe_model import assemble
     from plants.modal import modal_model
 
-    beam, layout = scenario.design_beam(), Layout()
-    fe = assemble(beam, scenario.design_spin().omega, layout.design_elements, axial=True)
+    layout = Layout()
+    fe = assemble(beam, spin.omega, layout.design_elements, axial=True)
     model = modal_model(fe, 6, inputs_x=layout.actuator_x, outputs_x=layout.sensor_x)
     phi = model.shapes[:, mode - 1]
     w = np.concatenate([[0.0], phi[fe.w_dofs]])
     slope = np.concatenate([[0.0], phi[fe.slope_dofs]])
     scale = MODE_TIP_DEFLECTION / w[-1]
-    return np.stack([w * scale, slope * scale], -1)
+    shape = np.stack([w * scale, slope * scale], -1)
+    shape.setflags(write=False)  # shared by every scenario with this start
+    return shape

@@ -24,7 +24,8 @@ from typing import TextIO
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness.sweep_linear import LRU, design_for, stability_rows
+from harness.runner import design_for
+from harness.sweep_linear import LRU, stability_rows
 from harness.sweep_spec import FIELD_TYPES, Point, SweepSpec
 from plants.beam import InputError
 from plants.protocol import PlantDiverged

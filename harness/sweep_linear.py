@@ -27,13 +27,12 @@ import numpy as np
 from scipy import linalg
 
 from controllers.analysis import continuous_closed_loop, discrete_closed_loop
-from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
-from harness.runner import STABILITY_MARGIN
+from harness.runner import STABILITY_MARGIN, design_for
 from harness.scenario import Scenario
 from harness.sweep_spec import Point
 from plants.beam import Beam, Layout
-from plants.fe_model import assemble
+from plants.fe_model import spin_pieces
 from plants.fe_plant import ModalPlant
 
 FE_ELEMENTS = 24  # FEPlant's default mesh (tests check these matrices against FEPlant's)
@@ -59,18 +58,9 @@ class LRU(OrderedDict):
         return value
 
 
-_DESIGNS = LRU()
 _CONTROLLERS = LRU()
 _MODAL = LRU()
 _PIECES = LRU(4)
-
-
-def design_for(scenario: Scenario, scheme: str | None = None) -> Design:
-    """The scheme's design on the nominal beam at the scenario's eta, made once per process."""
-    scheme = scheme or scenario.scheme
-    beam, spin, period = scenario.design_beam(), scenario.design_spin(), scenario.control_period
-    return _DESIGNS.get_or_make((scheme, beam, spin, period),
-                                lambda: design_controller(scheme, beam=beam, spin=spin, control_period=period))
 
 
 def controller_for(s: Scenario) -> DigitalController:
@@ -92,10 +82,11 @@ class FEPieces:
 
     @classmethod
     def assemble(cls, beam: Beam, layout: Layout, elements: int = FE_ELEMENTS) -> FEPieces:
-        rest, unit = assemble(beam, 0.0, elements, axial=True), assemble(beam, 1.0, elements, axial=True)
+        pieces = spin_pieces(beam, elements)
+        rest = pieces.rest
         M0_inv = linalg.inv(rest.M)
         b = np.stack([rest.point_vector(x) for x in layout.actuator_x], -1)
-        return cls(M0=rest.M, M0_inv=M0_inv, K_elastic=rest.K, K_spin=unit.K - rest.K, G_unit=unit.G, load=M0_inv @ b,
+        return cls(M0=rest.M, M0_inv=M0_inv, K_elastic=rest.K, K_spin=pieces.K_spin, G_unit=pieces.G_unit, load=M0_inv @ b,
                    sensor=np.stack([rest.point_vector(x) for x in layout.sensor_x]))
 
     def matrices(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -6,7 +6,6 @@ paper's beam at eta = 3, then agreement checks of each plant against the full-or
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
 from dataclasses import dataclass
@@ -66,7 +65,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
     """Run everything, write the .rrd files, and return the validation.json payload."""
     from harness.artifacts import save_arrays
     from harness.recording import write_recording
-    from harness.runner import energy_basis, run_closed_loop
+    from harness.runner import design_for, energy_basis, run_closed_loop
     from harness.scenario import Scenario
     from plants.registry import PlantUnavailable, make_plant, plant_modes
 
@@ -90,7 +89,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
                 for scheme in SCHEMES:
                     scenario = Scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
                     started = time.perf_counter()
-                    result = run_closed_loop(scenario, plant=plant, design=_design(scheme), energy_design=energy_design)
+                    result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
                     results[(plant_name, scheme, damping)] = result
                     runs.append(result.summary())
                     done += 1
@@ -124,16 +123,6 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
         "recordings": recordings,
         "interrupted": interrupted,
     }, results
-
-
-@functools.cache
-def _design(scheme: str):
-    """Designs depend only on the scheme here (nominal beam, eta = 3): make each once."""
-    from controllers.design import design_controller
-    from harness.scenario import Scenario
-
-    nominal = Scenario(scheme=scheme)
-    return design_controller(scheme, beam=nominal.design_beam(), spin=nominal.design_spin(), control_period=nominal.control_period)
 
 
 def agreement(results: dict, frequencies: dict) -> list[Check]:

@@ -206,6 +206,21 @@ def assemble(beam: Beam, omega: float, elements: int = 12, *, axial: bool = True
     )
 
 
+@dataclass(frozen=True)
+class SpinPieces:
+    """The spin dependence of eq. 12, assembled once: K(Omega) = rest.K + Omega^2 K_spin
+    (geometric stiffness minus softening, both ~ Omega^2) and G(Omega) = Omega G_unit."""
+
+    rest: FEModel
+    K_spin: np.ndarray
+    G_unit: np.ndarray
+
+
+def spin_pieces(beam: Beam, elements: int, *, axial: bool = True) -> SpinPieces:
+    rest, unit = assemble(beam, 0.0, elements, axial=axial), assemble(beam, 1.0, elements, axial=axial)
+    return SpinPieces(rest=rest, K_spin=unit.K - rest.K, G_unit=unit.G)
+
+
 def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray) -> None:
     """Add element blocks (n_el, r, c) into target at (rows[e], cols[e])."""
     np.add.at(target, (rows[:, :, None], cols[:, None, :]), blocks)

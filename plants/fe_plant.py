@@ -2,16 +2,19 @@
 
 Both are x' = A x + B F, stepped by the exact zero-order-hold discretisation over one control
 period (matrix exponential), so they add no integration error. The full-order plant also has a
-time-stepping path for a prescribed spin-up Omega(t) (Crank-Nicolson substeps, with the Coriolis,
-Euler-force and angular-acceleration terms; geometric stiffness of the quasi-static axial force).
+time-stepping path for a prescribed spin-up Omega(t) (Newmark average-acceleration substeps, with
+the Coriolis, Euler-force and angular-acceleration terms; geometric stiffness of the quasi-static
+axial force).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import linalg
 
-from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, state_matrix
+from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
 from plants.modal import ModalModel, modal_model
 from plants.protocol import (
     Impulse,
@@ -51,8 +54,8 @@ class LinearPlant:
         self.name = name
         self.spec = spec
         self.A = A
-        self._load = load
-        self.B = np.stack([load(x) for x in spec.layout.actuator_x], -1)
+        self._load = functools.cache(load)  # a start or an actuator at the same x reuses it
+        self.B = np.stack([self._load(x) for x in spec.layout.actuator_x], -1)
         self.C = C
         self.field = field
         self._from_field = from_field
@@ -165,11 +168,10 @@ class _SpinUpIntegrator:
     keeps the solves well conditioned (the first-order state matrix holds M^-1 K ~ 1e12)."""
 
     def __init__(self, beam, elements: int, D_e: np.ndarray, spin, period: float, substeps: int) -> None:
-        unit = assemble(beam, 1.0, elements, axial=True)
-        rest = assemble(beam, 0.0, elements, axial=True)
-        self.M, self.D_e, self.K0 = rest.M, D_e, rest.K
-        self.K_spin = unit.K - rest.K  # per Omega^2: geometric stiffness minus softening
-        self.skew = unit.G / 2.0  # S^T - S
+        pieces = spin_pieces(beam, elements)
+        rest = pieces.rest
+        self.M, self.D_e, self.K0, self.K_spin = rest.M, D_e, rest.K, pieces.K_spin
+        self.skew = pieces.G_unit / 2.0  # S^T - S
         self.spin, self.h, self.substeps = spin, period / substeps, substeps
         self.n = rest.size
         # Consistent loads of the distributed rho A (r + x): along u (centrifugal) and w (Euler force).

@@ -98,11 +98,11 @@ def test_divergence_keeps_what_ran(tmp_path):
 
     plant.step = failing_step
     result = run_closed_loop(scenario, plant=plant)
-    assert result.diverged is not None and result.steps == 49
+    assert result.diverged is not None and result.steps == 50  # every completed step is kept
     summary = result.summary()
     assert summary["diverged"] and not summary["stable"] and summary["diverged_at"] == pytest.approx(50 * DEFAULT_CONTROL_PERIOD)
     write_recording(tmp_path / "partial.rrd", [result])
-    assert read_scalars(tmp_path / "partial.rrd", "/tip/fe/rotating")[1].shape == (50, 1)
+    assert read_scalars(tmp_path / "partial.rrd", "/tip/fe/rotating")[1].shape == (51, 1)
 
 
 def test_interrupted_run_keeps_what_ran():
@@ -117,7 +117,7 @@ def test_interrupted_run_keeps_what_ran():
 
     plant.step = interrupting_step
     result = run_closed_loop(scenario, plant=plant)
-    assert result.interrupted and result.steps == 19 and not result.summary()["stable"]
+    assert result.interrupted and result.steps == 20 and not result.summary()["stable"]
 
 
 def test_run_command_json(tmp_path):
