@@ -35,9 +35,10 @@ class Trace:
     time: np.ndarray
     tip: np.ndarray
     force: np.ndarray
-    state: np.ndarray  # plant modal state [velocities; displacements] of its 6 modes
-    estimate: np.ndarray  # observer estimate of the controlled modes, design co-ordinates
-    model: object  # the plant's ModalModel (co-ordinates of ``state``)
+    state: np.ndarray  # plant modal state [velocities; displacements] of the 6 rotating modes
+    model: object  # the ModalModel whose co-ordinates ``state`` is in
+    error: np.ndarray  # observer error (eq. 35): true controlled state in the design's co-ordinates - estimate
+    error_omega: np.ndarray  # the design's controlled-mode frequencies (to weight ``error``)
 
     def rms_ratio(self) -> float:
         """Tip RMS over the last tenth of the run over that of the first tenth."""
@@ -45,25 +46,17 @@ class Trace:
         return float(np.sqrt(np.mean(self.tip[-tenth:] ** 2) / np.mean(self.tip[:tenth] ** 2)))
 
 
-def simulate(spec, design, steps: int) -> Trace:
-    """Run ``design``'s DigitalController against the 6-mode plant from the tip-load deflection."""
-    from controllers.runtime import DigitalController
-    from plants.fe_plant import ModalPlant
-    from plants.protocol import TipLoad
+def simulate(design, damping: float, duration: float, period: float) -> Trace:
+    """Run ``design``'s DigitalController against the 6-mode plant from the tip-load deflection,
+    through the harness's runner (the same loop, projection and observer error as every plant)."""
+    from harness.runner import energy_basis, run_closed_loop
+    from harness.scenario import Scenario
 
-    plant = ModalPlant(spec)
-    controller = DigitalController(design, control_period=spec.control_period)
-    n_state, n_est = plant.state.shape[0], design.A_s.shape[0]
-    time, tip, force = np.zeros(steps + 1), np.zeros(steps + 1), np.zeros(steps + 1)
-    state, estimate = np.zeros((steps + 1, n_state)), np.zeros((steps + 1, n_est))
-    y, info = plant.reset(TipLoad())
-    for k in range(steps + 1):
-        time[k], tip[k], state[k] = info["time"], y[0], plant.state
-        F = controller.step(y)
-        force[k], estimate[k] = F[0], controller.estimate
-        if k < steps:
-            y, info = plant.step(F)
-    return Trace(time, tip, force, state, estimate, plant.model)
+    scenario = Scenario(plant="modal", scheme=design.scheme, damping=damping, duration=duration, control_period=period)
+    basis = energy_basis(scenario)
+    r = run_closed_loop(scenario, design=design, energy_design=basis)
+    return Trace(r.time, r.tip, r.force[:, 0], r.modal_state, basis.model, r.observer_error,
+                 design.model.omega[: design.controlled])
 
 
 def designs() -> dict:
@@ -91,13 +84,7 @@ RUNS = {
 
 
 def run_all(found: dict, duration: float, period: float) -> dict:
-    from plants.protocol import PlantSpec
-
-    steps = round(duration / period)
-    return {
-        name: simulate(PlantSpec(control_period=period, damping_ratio=zeta), found[design], steps)
-        for name, (design, zeta) in RUNS.items()
-    }
+    return {name: simulate(found[design], zeta, duration, period) for name, (design, zeta) in RUNS.items()}
 
 
 def energies(trace: Trace, controlled: int) -> tuple[np.ndarray, np.ndarray]:
@@ -110,11 +97,9 @@ def energies(trace: Trace, controlled: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def observer_error(trace: Trace, controlled: int) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 35 against the plant's first s modal states: mode-1 displacement error and the
-    energy norm sqrt(sum (omega^2 e_u^2 + e_v^2) / omega^2) of the whole error."""
-    s_idx = trace.model.indices(range(controlled))
-    error = trace.state[:, s_idx] - trace.estimate
-    omega = trace.model.omega[:controlled]
+    """Eq. 35 in the design's own modal co-ordinates: mode-1 displacement error and the energy
+    norm sqrt(sum (omega^2 e_u^2 + e_v^2) / omega^2) of the whole error."""
+    error, omega = trace.error, trace.error_omega
     norm = np.sqrt(np.sum(error[:, controlled:] ** 2 + error[:, :controlled] ** 2 / omega**2, axis=1))
     return error[:, controlled], norm
 
