@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from harness.runner import run_closed_loop
-from harness.scenario import Scenario
+from harness.closed_loop.runner import run_closed_loop
+from harness.closed_loop.scenario import Scenario
 from plants.protocol import TipLoad
 from plants.registry import PlantUnavailable, make_plant
 

@@ -25,11 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from harness.runner import run_closed_loop  # noqa: E402
-from harness.scenario import Scenario  # noqa: E402
-from harness.sweep_exec import Dataset, dask_client, machine_cores, run_sweep, simulate_point  # noqa: E402
-from harness.sweep_linear import stability_rows  # noqa: E402
-from harness.sweep_spec import Point, SweepSpec, Section  # noqa: E402
+from harness.closed_loop.runner import run_closed_loop  # noqa: E402
+from harness.closed_loop.scenario import Scenario  # noqa: E402
+from harness.sweep.execute import Dataset, dask_client, machine_cores, run_sweep, simulate_point  # noqa: E402
+from harness.sweep.linear import stability_rows  # noqa: E402
+from harness.sweep.spec import Point, SweepSpec, Section  # noqa: E402
 
 
 def spec_of(points: list[Point], name: str) -> SweepSpec:
@@ -66,7 +66,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         started = time.perf_counter()
         with dask_client(workers=args.workers) as client:
-            client.run(importlib.import_module, "harness.sweep_exec")  # imports are start-up, not throughput
+            client.run(importlib.import_module, "harness.sweep.execute")  # imports are start-up, not throughput
             startup = time.perf_counter() - started
             sim_cluster = run_sweep(spec_of(simulated, "sim"), Dataset(Path(tmp) / "sim"), client, progress=None)
             map_cluster = run_sweep(spec_of(grid, "map"), Dataset(Path(tmp) / "map"), client, progress=None)

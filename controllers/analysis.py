@@ -13,15 +13,22 @@ its internal model never leaves zero, so its loop is the plant alone.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Protocol
 
+import control as ct
 import numpy as np
 from scipy import linalg
 
-from controllers.design import Design, match_poles, modal_poles
+from controllers.design import Design, design_controller, match_poles, modal_poles
 from controllers.runtime import DigitalController
-from plants.fe_plant import zoh
+from plants.beam import DESIGN_ELEMENTS, Beam, InputError, Spin
+from plants.linear import zoh
 from plants.modal import ModalModel
+from plants.protocol import DEFAULT_CONTROL_PERIOD, PlantSpec
+
+GAIN_SCHEMES = ("rotating", "nonrotating", "published")
 
 
 class LinearSystem(Protocol):
@@ -44,23 +51,43 @@ def continuous_closed_loop(plant: LinearSystem, design: Design) -> np.ndarray:
 
 
 def discrete_closed_loop(plant: LinearSystem, controller: DigitalController) -> np.ndarray:
-    """Transition matrix of the ZOH plant + DigitalController over one control period."""
-    Phi, Gamma = zoh(plant.A, plant.B, controller.control_period)
+    """Transition matrix of the exact-ZOH continuous plant + DigitalController over one control period."""
+    return transition_closed_loop(*zoh(plant.A, plant.B, controller.control_period), plant.C, controller)
+
+
+def controller_state_space(controller: DigitalController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The DigitalController as a discrete system from measurement to applied force:
+    xi_{k+1} = Ac xi_k + Bc y_k, F_k = Cc xi_k, xi = [xhat; forces pending] (the observer is fed
+    the force actually applied, as the runtime does)."""
     K, Ad, Bd, Ld, C_s = controller.K, controller.Ad, controller.Bd, controller.Ld, controller.C
-    n, s, a, d = Phi.shape[0], Ad.shape[0], K.shape[0], controller.delay_samples
-    if not (K.any() or Ld.any()):
-        return Phi
+    s, a, d = Ad.shape[0], K.shape[0], controller.delay_samples
     if d == 0:
-        return np.block([[Phi, -Gamma @ K], [Ld @ plant.C, Ad - Bd @ K - Ld @ C_s]])
-    size = n + s + d * a
-    T = np.zeros((size, size))
-    q1 = slice(n + s, n + s + a)  # the force applied now
-    T[:n, :n], T[:n, q1] = Phi, Gamma
-    T[n : n + s, :n], T[n : n + s, n : n + s], T[n : n + s, q1] = Ld @ plant.C, Ad - Ld @ C_s, Bd
+        return Ad - Bd @ K - Ld @ C_s, Ld, -K
+    size = s + d * a
+    Ac = np.zeros((size, size))
+    oldest = slice(s, s + a)  # the force applied now
+    Ac[:s, :s], Ac[:s, oldest] = Ad - Ld @ C_s, Bd
     for j in range(d - 1):  # the queue moves one place per period
-        T[n + s + j * a : n + s + (j + 1) * a, n + s + (j + 1) * a : n + s + (j + 2) * a] = np.eye(a)
-    T[n + s + (d - 1) * a :, n : n + s] = -K  # newest command, applied d periods later
-    return T
+        Ac[s + j * a : s + (j + 1) * a, s + (j + 1) * a : s + (j + 2) * a] = np.eye(a)
+    Ac[s + (d - 1) * a :, :s] = -K  # newest command, applied d periods later
+    Bc = np.vstack([Ld, np.zeros((d * a, Ld.shape[1]))])
+    Cc = np.zeros((a, size))
+    Cc[:, oldest] = np.eye(a)
+    return Ac, Bc, Cc
+
+
+def is_null(controller: DigitalController) -> bool:
+    """Scheme "off": its internal model never leaves zero, so it adds no states to a loop."""
+    return not (controller.K.any() or controller.Ld.any())
+
+
+def transition_closed_loop(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController) -> np.ndarray:
+    """Transition matrix of a discrete plant x+ = Phi x + Gamma F, y = C x (force held over the
+    period) closed by the DigitalController."""
+    if is_null(controller):
+        return Phi
+    Ac, Bc, Cc = controller_state_space(controller)
+    return np.block([[Phi, Gamma @ Cc], [Bc @ C, Ac]])
 
 
 def continuous_poles(plant: LinearSystem, design: Design) -> np.ndarray:
@@ -68,9 +95,23 @@ def continuous_poles(plant: LinearSystem, design: Design) -> np.ndarray:
 
 
 def discrete_poles(plant: LinearSystem, controller: DigitalController) -> np.ndarray:
-    """Closed-loop z-plane poles; zero poles of the force queue are dropped when a delay is set."""
-    z = linalg.eigvals(discrete_closed_loop(plant, controller))
+    """Closed-loop z-plane poles of the exact-ZOH plant; zero poles of the force queue are
+    dropped when a delay is set."""
+    return _nonzero(linalg.eigvals(discrete_closed_loop(plant, controller)), controller)
+
+
+def transition_poles(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController) -> np.ndarray:
+    """Closed-loop z-plane poles of a discrete plant (see transition_closed_loop)."""
+    return _nonzero(linalg.eigvals(transition_closed_loop(Phi, Gamma, C, controller)), controller)
+
+
+def _nonzero(z: np.ndarray, controller: DigitalController) -> np.ndarray:
     return z if controller.delay_samples == 0 else z[np.abs(z) > 1e-12]
+
+
+def sampled_abscissa(z: np.ndarray, period: float) -> float:
+    """Spectral abscissa [1/s] of a sampled loop from its z-plane poles: max log|z| / T."""
+    return float(np.max(np.log(np.abs(z)))) / period
 
 
 def equivalent_s(z: np.ndarray, period: float) -> np.ndarray:
@@ -128,3 +169,123 @@ def energy_index(model: ModalModel, initial: np.ndarray, samples: int = 4096) ->
     kinetic = 0.5 * np.mean(x[:, :m] ** 2, axis=0)  # rectangle rule, many samples per shortest period
     cumulative = np.cumsum(kinetic)
     return (cumulative[-1] - cumulative[:-1]) / cumulative[:-1]
+
+
+def pairs(values: np.ndarray) -> list[list[float]]:
+    """Complex values as [re, im] pairs, ordered by |im| then re."""
+    values = np.asarray(values, complex)
+    order = np.lexsort((values.real, np.abs(values.imag)))
+    return [[float(v.real), float(v.imag)] for v in values[order]]
+
+
+def gains_report(
+    scheme: str,
+    *,
+    beam: Beam,
+    spin: Spin,
+    damping: float,
+    elements: int = DESIGN_ELEMENTS,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    **design_options,
+) -> dict:
+    """Design ``scheme`` and close the loop around the 6-mode plant with modal damping ``damping``."""
+    from plants.fe_plant import ModalPlant
+
+    if scheme not in GAIN_SCHEMES:
+        raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {scheme!r}")
+    if not (np.isfinite(damping) and 0 <= damping < 1):
+        raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {damping!r}")
+    design = design_controller(
+        scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options
+    )
+    plant = ModalPlant(
+        PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements
+    )
+    poles = continuous_poles(plant.model, design)
+    sampled = equivalent_s(
+        discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period
+    )
+    scale = beam.frequency_scale
+    return {
+        "scheme": scheme,
+        "eta": spin.omega / scale,
+        "damping": damping,
+        "input_weight": design.input_weight,
+        "observer_gain": design.observer_gain.ravel().tolist(),
+        "controller_gain": design.controller_gain.ravel().tolist(),
+        "observer_poles": pairs(design.observer_poles),
+        "regulator_poles": pairs(design.regulator_poles),
+        "added_damping": design.added_damping.tolist(),
+        "closed_loop_poles": pairs(poles),
+        "max_real_closed_loop": max_real(poles),
+        "residual_poles": pairs(residual_poles(plant.model, design.controlled, poles)),
+        "control_period": control_period,
+        "max_real_sampled_loop": max_real(sampled),
+        "residual_poles_sampled": pairs(residual_poles(plant.model, design.controlled, sampled)),
+        "notes": design.notes,
+    }
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Robustness of a sampled loop broken at the actuator (L = -H P, closed loop 1 + L):
+    gain margin [dB] at the phase crossover (-180 deg), phase margin [deg] at the gain crossover
+    (|L| = 1), their frequencies [rad/s] (NaN where there is none) and the stability margin
+    min |1 + L|."""
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    phase_crossover_rad_s: float
+    gain_crossover_rad_s: float
+    stability_margin: float
+
+
+def _response(A: np.ndarray, B: np.ndarray, C: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """SISO C (zI - A)^-1 B at each z, through A's eigenvectors (O(n) per frequency)."""
+    if A.size == 0:
+        return np.zeros(len(z), complex)
+    values, vectors = linalg.eig(A)
+    left = C @ vectors
+    right = linalg.solve(vectors, B)
+    return (left[0] * right[:, 0]) @ (1.0 / (z[None, :] - values[:, None]))
+
+
+def loop_frequencies(matrices: list[np.ndarray], period: float, points: int = 2000, per_pole: int = 40) -> np.ndarray:
+    """Frequencies [rad/s] below Nyquist: a log grid plus points packed around every lightly
+    damped pole of the given transition matrices, so that sharp resonances are resolved."""
+    nyquist = np.pi / period
+    angles = np.concatenate([np.abs(np.angle(linalg.eigvals(m))) for m in matrices if m.size]) / period
+    resonant = angles[(angles > 0) & (angles < nyquist)]
+    lowest = resonant.min() if resonant.size else nyquist * 1e-4
+    grid = [np.geomspace(lowest / 100, nyquist * (1 - 1e-9), points)]
+    offsets = np.geomspace(1e-9, 0.05, per_pole)
+    for w in resonant:
+        grid.append(w * (1 + np.concatenate([-offsets, offsets])))
+    omega = np.unique(np.concatenate(grid))
+    return omega[(omega > 0) & (omega < nyquist)]
+
+
+def loop_response(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController,
+                  omega: np.ndarray) -> np.ndarray:
+    """Loop transfer L(e^{j omega T}) broken at the actuator: L = -H(z) P(z) with P = C (zI - Phi)^-1 Gamma
+    the plant and H the digital controller from measurement to applied force."""
+    if Gamma.shape[1] != 1 or C.shape[0] != 1:
+        raise InputError(f"loop margins need one actuator and one sensor, got {Gamma.shape[1]} and {C.shape[0]}")
+    z = np.exp(1j * np.asarray(omega) * controller.control_period)
+    if is_null(controller):
+        return np.zeros(len(z), complex)
+    plant = _response(Phi, Gamma, C, z)
+    return -_response(*controller_state_space(controller), z) * plant
+
+
+def loop_margins(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray,
+                 controller: DigitalController) -> tuple[Margins, np.ndarray, np.ndarray]:
+    """Margins of the loop broken at the actuator (python-control's stability_margins on the exact
+    frequency response), with the frequencies and L used."""
+    matrices = [Phi] if is_null(controller) else [Phi, controller_state_space(controller)[0]]
+    omega = loop_frequencies(matrices, controller.control_period)
+    L = loop_response(Phi, Gamma, C, controller, omega)
+    if not np.any(L):
+        return Margins(math.inf, math.inf, math.nan, math.nan, 1.0), omega, L
+    gm, pm, sm, wpc, wgc, _ = ct.stability_margins((np.abs(L), np.degrees(np.unwrap(np.angle(L))), omega))
+    return Margins(float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf, float(pm), float(wpc), float(wgc), float(sm)), omega, L

@@ -25,10 +25,11 @@ import numpy as np
 from scipy import linalg
 from scipy.optimize import linear_sum_assignment
 
-from plants.beam import Beam, InputError, Layout, Spin
+from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, Beam, InputError, Layout, Spin
 from plants.fe_model import assemble, damping_matrix
 from plants.modal import ModalModel, modal_model
 from plants.paper_data import TABLE2
+from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 SCHEMES = ("rotating", "nonrotating", "published", "off")
 WEIGHTINGS = ("kinetic", "total")
@@ -38,6 +39,8 @@ LQR_METHODS = ("scipy", "slycot")
 # U = 1e-4 (E kept as 1/2 diag(I, M_modal)): on the default beam at eta = 3 scheme 1 then adds
 # 0.017 to mode 1's damping ratio, more than Table 2's gains (0.010); the literal U = 1/2 adds 2.4e-4.
 DEFAULT_INPUT_WEIGHT = 1e-4
+PLANT_MODES = 6  # modes of the design model (the paper's 6-mode plant)
+CONTROLLED_MODES = 4  # of which the observer-controller acts on the first 4
 PAPER_INPUT_WEIGHT = 0.5  # the paper's U = 1/2 I, kept as a named variant
 # A location whose modal amplitude is below this fraction of the mode's peak amplitude along the
 # beam counts as (numerically) a node of that mode: B~_s row or C_s column zero (PBH fails).
@@ -47,7 +50,7 @@ MIN_PARTICIPATION = 1e-3
 DEFAULT_PROCESS_NOISE = 1.0
 DEFAULT_SENSOR_NOISE = 1e-10
 DEFAULT_BEAM = Beam()
-DEFAULT_SPIN = Spin(3.0 * DEFAULT_BEAM.frequency_scale)  # eta = 3
+DEFAULT_SPIN = Spin(DEFAULT_ETA * DEFAULT_BEAM.frequency_scale)
 DEFAULT_LAYOUT = Layout()
 
 
@@ -227,10 +230,10 @@ def design_controller(
     spin: Spin = DEFAULT_SPIN,
     *,
     layout: Layout = DEFAULT_LAYOUT,
-    plant_modes: int = 6,
-    controlled: int = 4,
-    elements: int = 12,
-    control_period: float = 5e-5,
+    plant_modes: int = PLANT_MODES,
+    controlled: int = CONTROLLED_MODES,
+    elements: int = DESIGN_ELEMENTS,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
     input_weight: float | None = None,
     weighting: str = "kinetic",
     observer_abscissa: float = -10.0,
@@ -327,7 +330,7 @@ def _check_options(
 def _is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:
     """The configuration Table 2 was computed for: default beam, layout, 12 elements, eta = 3."""
     eta = omega / beam.frequency_scale
-    return beam == DEFAULT_BEAM and layout == DEFAULT_LAYOUT and elements == 12 and abs(eta - 3.0) < 1e-6
+    return beam == DEFAULT_BEAM and layout == DEFAULT_LAYOUT and elements == DESIGN_ELEMENTS and abs(eta - DEFAULT_ETA) < 1e-6
 
 
 def _observer_gain(

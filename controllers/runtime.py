@@ -20,14 +20,15 @@ import numpy as np
 
 from controllers.design import Design, check_nyquist, placement_gain
 from plants.beam import InputError
-from plants.fe_plant import zoh
+from plants.linear import zoh
+from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 
 class DigitalController:
     """Observer plus state feedback of a :class:`Design`, sampled at ``control_period``."""
 
     def __init__(
-        self, design: Design, control_period: float = 5e-5, delay_samples: int = 0, saturation: float | None = None
+        self, design: Design, control_period: float = DEFAULT_CONTROL_PERIOD, delay_samples: int = 0, saturation: float | None = None
     ) -> None:
         check_nyquist(design.omega, control_period)
         if not (isinstance(delay_samples, (int, np.integer)) and delay_samples >= 0):

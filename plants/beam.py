@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, replace
 
 PLANES = ("inplane", "flapwise")
+DEFAULT_ETA = 3.0  # the paper's example spin, Omega / sqrt(EI / (rho A L^4))
+DESIGN_ELEMENTS = 12  # the paper's design mesh
 
 
 class InputError(ValueError):
@@ -126,7 +128,7 @@ class Spin:
 
 
 def spin_from(beam: Beam, *, eta: float | None = None, rpm: float | None = None, omega: float | None = None) -> Spin:
-    """Spin given by exactly one of eta (nondimensional), rpm or omega [rad/s]; default eta = 3."""
+    """Spin given by exactly one of eta (nondimensional), rpm or omega [rad/s]; default DEFAULT_ETA."""
     given = [v is not None for v in (eta, rpm, omega)]
     if sum(given) > 1:
         raise InputError("give only one of --eta, --rpm, --omega")
@@ -134,7 +136,7 @@ def spin_from(beam: Beam, *, eta: float | None = None, rpm: float | None = None,
         return Spin(rpm * 2 * math.pi / 60)
     if omega is not None:
         return Spin(omega)
-    value = 3.0 if eta is None else eta
+    value = DEFAULT_ETA if eta is None else eta
     if not (math.isfinite(value) and value >= 0):
         raise InputError(f"eta must be a finite number >= 0, got {value!r}")
     return Spin(value * beam.frequency_scale)
@@ -148,7 +150,7 @@ class Layout:
     (node 13)."""
 
     length: float = 1.0
-    design_elements: int = 12
+    design_elements: int = DESIGN_ELEMENTS
     actuator_nodes: tuple[int, ...] = (3,)
     sensor_nodes: tuple[int, ...] = (13,)
 

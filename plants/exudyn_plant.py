@@ -49,6 +49,7 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
+from plants import hermite
 from plants.beam import Beam, InputError, Spin
 from plants.protocol import (
     Impulse,
@@ -59,11 +60,12 @@ from plants.protocol import (
     PlantSpec,
     TipLoad,
     check_finite,
-    hermite_interpolate,
+    mode_table,
     substeps_per_period,
 )
 
 NAME = "exudyn"
+DEFAULT_ELEMENTS = 12  # ANCF cable elements
 DEFAULT_PHYSICS_STEP = 25e-6  # s; mode-4 period error ~ -(omega h)^2/12 = -0.24 % at eta = 3
 SPECTRAL_RADIUS = 0.9  # generalized-alpha; 1.0 blows up with index-3 joints on the spinning hub
 CLAMP = (0, 1, 3)  # root node coordinates fixed in the rotating frame: x, y, y' (the stretch x' stays free)
@@ -248,19 +250,18 @@ def _kelvin_voigt(beam: Beam, omega: float, elements: int, zeta: float) -> float
     raise RuntimeError(f"exudyn damping calibration did not converge (zeta_1 error {f1:.3g})")
 
 
-def kelvin_voigt_beta(spec: PlantSpec, *, elements: int = 12) -> float:
+def kelvin_voigt_beta(spec: PlantSpec, *, elements: int = DEFAULT_ELEMENTS) -> float:
     """The plant's Kelvin-Voigt damping factor beta [s] for spec.damping_ratio on mode 1."""
     return _kelvin_voigt(spec.beam, spec.spin.omega, elements, spec.damping_ratio)
 
 
-def modes(spec: PlantSpec, count: int = 6, *, elements: int = 12) -> dict:
+def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS) -> dict:
     """In-plane modes from Exudyn's eigen solver, linearised about the stretched state at
     spec.spin.omega in the rotating frame (Coriolis and -Omega^2 M included, complex modes).
     Bending and axial modes are told apart by their shapes, not by index.
 
-    Returns lists: "lambda" (bending, nondimensional omega / sqrt(EI/(rho A L^4)), ascending),
-    "axial_lambda", "omega_rad_s" and "hz" (bending), all undamped, and "damping_ratio" of each
-    bending mode under the plant's Kelvin-Voigt damping (1.0 where a mode no longer oscillates)."""
+    Frequencies are undamped; "zeta" holds each bending mode's ratio under the plant's
+    Kelvin-Voigt damping (1.0 where a mode no longer oscillates)."""
     if not (isinstance(count, int) and count >= 1):
         raise InputError(f"count must be an integer >= 1, got {count!r}")
     beam = spec.beam
@@ -275,13 +276,8 @@ def modes(spec: PlantSpec, count: int = 6, *, elements: int = 12) -> dict:
         for k, w in enumerate(omega_n):  # stiffness-proportional damping keeps |s| = omega_n
             nearest = damped[np.argmin(np.abs(np.abs(damped) - w))]
             zeta[k] = _damping_ratios(nearest) if abs(abs(nearest) / w - 1.0) < 0.01 else 1.0
-    return {
-        "lambda": (omega_n / beam.frequency_scale).tolist(),
-        "axial_lambda": (values[axial >= 0.5][:count].imag / beam.frequency_scale).tolist(),
-        "omega_rad_s": omega_n.tolist(),
-        "hz": (omega_n / (2 * math.pi)).tolist(),
-        "damping_ratio": zeta.tolist(),
-    }
+    scale = beam.frequency_scale
+    return mode_table(omega_n / scale, values[axial >= 0.5][:count].imag / scale, scale, zeta)
 
 
 def _ramp_fraction(spin: Spin, t: esym.Real) -> esym.Real:
@@ -315,24 +311,10 @@ def _actuator_function(spin: Spin, force: esym.Real):
 def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
     """Generalized force of a unit transverse (rotating-frame y) point force at x: the ANCF
     cable's cubic Hermite shape functions, evaluated on the element holding x."""
-    le = beam.length / elements
-    e = min(int(x / le), elements - 1)
-    xi = x / le - e
+    e, le, xi = hermite.locate(_node_x(beam, elements), x)
     load = np.zeros(4 * (elements + 1))
-    load[4 * e + np.array([1, 3, 5, 7])] = [
-        1 - 3 * xi**2 + 2 * xi**3,
-        le * (xi - 2 * xi**2 + xi**3),
-        3 * xi**2 - 2 * xi**3,
-        le * (xi**3 - xi**2),
-    ]
+    load[4 * e[0] + np.array([1, 3, 5, 7])] = hermite.shape(xi, le)[0]
     return load
-
-
-def _hermite_maps(x_nodes: np.ndarray, x: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Matrices taking interleaved nodal (w, w') to (w, w') at x: hermite_interpolate, linear."""
-    unit = np.eye(2 * x_nodes.size)
-    columns = [hermite_interpolate(x_nodes, u[0::2], u[1::2], np.asarray(x, float)) for u in unit]
-    return np.array([c[0] for c in columns]).T, np.array([c[1] for c in columns]).T
 
 
 class ExudynPlant:
@@ -342,7 +324,7 @@ class ExudynPlant:
 
     name = NAME
 
-    def __init__(self, spec: PlantSpec, *, elements: int = 12, physics_step: float | None = None) -> None:
+    def __init__(self, spec: PlantSpec, *, elements: int = DEFAULT_ELEMENTS, physics_step: float | None = None) -> None:
         if not (isinstance(elements, int) and elements >= 1):
             raise InputError(f"elements must be an integer >= 1, got {elements!r}")
         self.spec = spec
@@ -357,8 +339,8 @@ class ExudynPlant:
         self.beta = kelvin_voigt_beta(spec, elements=elements)
         self._x = _node_x(beam, elements)
         self._q_ref = _reference(beam, elements)
-        self._sensor_map = _hermite_maps(self._x, spec.layout.sensor_x)[0]
-        self._field_maps = _hermite_maps(self._x, spec.layout.field_x)
+        self._sensor_map = hermite.interpolation_matrices(self._x, spec.layout.sensor_x)[0]
+        self._field_maps = hermite.interpolation_matrices(self._x, spec.layout.field_x)
         self._settings = _settings()
         self._settings.timeIntegration.numberOfSteps = self._substeps
         self._settings.timeIntegration.endTime = spec.control_period  # fixes the step size
@@ -435,7 +417,7 @@ class ExudynPlant:
             field_x = np.asarray(self.spec.layout.field_x)
             if shape.shape != (field_x.size, 2):
                 raise InputError(f"modal shape must have shape ({field_x.size}, 2), got {shape.shape}")
-            w, slope = hermite_interpolate(field_x, shape[:, 0], shape[:, 1], self._x)
+            w, slope = hermite.interpolate(field_x, shape[:, 0], shape[:, 1], self._x)
             q[5::4] += w[1:]  # y and y' of nodes 1..N; the clamp keeps the root at w = w' = 0
             q[7::4] += slope[1:]
         elif isinstance(initial, Impulse):
@@ -527,6 +509,10 @@ class ExudynPlant:
         value, rate = self._rotating_field(rates=True)
         w_map, slope_map = self._field_maps
         return NodalField(w=w_map @ value, slope=slope_map @ value, w_rate=w_map @ rate, slope_rate=slope_map @ rate)
+
+    def linearise(self) -> None:
+        """No linear model yet: the runner falls back to the simulated energy."""
+        return None
 
     def close(self) -> None:
         self._solver = None

@@ -18,24 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from plants.beam import Beam, InputError
+from plants import hermite
+from plants.beam import DESIGN_ELEMENTS, Beam, InputError
 
 # 4-point Gauss-Legendre on [0, 1]: exact to degree 7 (P(x) N' N' is degree 6).
 _GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(4)
 _GAUSS_S = 0.5 * (_GAUSS_S + 1.0)
 _GAUSS_W = 0.5 * _GAUSS_W
-
-
-def hermite_shape(s: np.ndarray, l: float) -> np.ndarray:
-    """Cubic Hermite shape functions for (w1, w1', w2, w2') at s = x/l; shape (len(s), 4)."""
-    s = np.atleast_1d(s)
-    return np.stack([1 - 3 * s**2 + 2 * s**3, l * (s - 2 * s**2 + s**3), 3 * s**2 - 2 * s**3, l * (-(s**2) + s**3)], -1)
-
-
-def hermite_shape_dx(s: np.ndarray, l: float) -> np.ndarray:
-    """d/dx of the Hermite shape functions; shape (len(s), 4)."""
-    s = np.atleast_1d(s)
-    return np.stack([(-6 * s + 6 * s**2) / l, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / l, -2 * s + 3 * s**2], -1)
 
 
 def bending_stiffness(EI: float, l: float) -> np.ndarray:
@@ -59,7 +48,7 @@ def bending_mass(rho_A: float, l: float) -> np.ndarray:
 
 def geometric_stiffness(axial_force: np.ndarray, l: float) -> np.ndarray:
     """K_r = int P(x) N'^T N' dx (eq. 10), P sampled at the element's Gauss points."""
-    dN = hermite_shape_dx(_GAUSS_S, l)
+    dN = hermite.shape_dx(_GAUSS_S, l)
     return l * np.einsum("g,g,gi,gj->ij", _GAUSS_W, axial_force, dN, dN)
 
 
@@ -76,7 +65,7 @@ def bar_mass(rho_A: float, l: float) -> np.ndarray:
 def axial_transverse_coupling(rho_A: float, l: float) -> np.ndarray:
     """S~ = rho A int N_u^T N_w dx, (u1, u2) x (w1, w1', w2, w2'): the Coriolis coupling (eq. 5)."""
     Nu = np.stack([1 - _GAUSS_S, _GAUSS_S], -1)
-    Nw = hermite_shape(_GAUSS_S, l)
+    Nw = hermite.shape(_GAUSS_S, l)
     return rho_A * l * np.einsum("g,gi,gj->ij", _GAUSS_W, Nu, Nw)
 
 
@@ -128,7 +117,7 @@ class FEModel:
             raise InputError(f"position x = {x!r} m lies outside the beam [0, {L:g}] m")
         h = L / self.elements
         e = min(int(x / h), self.elements - 1)
-        N = (hermite_shape_dx if slope else hermite_shape)(np.array([x / h - e]), h)[0]
+        N = (hermite.shape_dx if slope else hermite.shape)(np.array([x / h - e]), h)[0]
         b = np.zeros(self.size)
         for local, node in ((0, e), (2, e + 1)):
             if node == 0:  # clamped DOFs carry no generalised force
@@ -138,7 +127,7 @@ class FEModel:
         return b
 
 
-def assemble(beam: Beam, omega: float, elements: int = 12, *, axial: bool = True) -> FEModel:
+def assemble(beam: Beam, omega: float, elements: int = DESIGN_ELEMENTS, *, axial: bool = True) -> FEModel:
     """Assemble the rotating-beam matrices for ``elements`` equal elements."""
     if not (isinstance(elements, (int, np.integer)) and elements >= 1):
         raise InputError(f"element count must be an integer >= 1, got {elements!r}")
@@ -250,7 +239,7 @@ def bending_fraction(fe: FEModel, shapes: np.ndarray) -> np.ndarray:
 
 
 def natural_frequencies(
-    beam: Beam, omega: float, *, elements: int = 12, axial: bool = True, count: int = 10
+    beam: Beam, omega: float, *, elements: int = DESIGN_ELEMENTS, axial: bool = True, count: int = 10
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nondimensional frequencies lambda = omega_k / sqrt(EI/(rho A L^4)): (bending, axial).
 

@@ -14,87 +14,14 @@ import functools
 import numpy as np
 from scipy import linalg
 
+from plants import hermite
+from plants.beam import DESIGN_ELEMENTS, Layout
 from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
+from plants.linear import LinearPlant
 from plants.modal import ModalModel, modal_model
-from plants.protocol import (
-    Impulse,
-    InitialCondition,
-    ModalDisplacement,
-    NodalField,
-    PlantSpec,
-    TipLoad,
-    check_finite,
-    hermite_interpolate,
-)
+from plants.protocol import Impulse, InitialCondition, PlantSpec, TipLoad, check_finite, mode_table
 
-
-def zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation of x' = A x + B u with u held over ``period``.
-
-    The block matrix is balanced first: velocities and displacements differ in scale by
-    omega_max (~1e6 1/s for the FE plant), and unbalanced expm loses ~1e-9 per step."""
-    n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    balanced, (scale, _) = linalg.matrix_balance(block * period, permute=False, separate=True)
-    E = linalg.expm(balanced) * scale[:, None] / scale[None, :]
-    return E[:n, :n], E[:n, n:]
-
-
-class LinearPlant:
-    """A linear state-space plant behind the plant protocol.
-
-    ``field`` maps the state to (w, w', w_rate, w'_rate) stacked at the design nodes;
-    ``load(x)`` gives the input column of a unit transverse force at x; ``from_field`` maps a
-    (w, w') nodal shape at the design nodes to a state with zero rates."""
-
-    physics_step: float
-
-    def __init__(self, name: str, spec: PlantSpec, A: np.ndarray, load, C: np.ndarray, field: np.ndarray, from_field) -> None:
-        self.name = name
-        self.spec = spec
-        self.A = A
-        self._load = functools.cache(load)  # a start or an actuator at the same x reuses it
-        self.B = np.stack([self._load(x) for x in spec.layout.actuator_x], -1)
-        self.C = C
-        self.field = field
-        self._from_field = from_field
-        self.physics_step = spec.control_period
-        self.Phi, self.Gamma = zoh(A, self.B, spec.control_period)
-        self.state = np.zeros(A.shape[0])
-        self.steps_taken = 0
-
-    def initial_state(self, initial: InitialCondition) -> np.ndarray:
-        if isinstance(initial, TipLoad):  # static: A x + b F = 0
-            return -linalg.solve(self.A, self._load(self.spec.beam.length) * initial.force)
-        if isinstance(initial, Impulse):  # x jumps by b J
-            return self._load(initial.x) * initial.impulse
-        if isinstance(initial, ModalDisplacement):
-            return self._from_field(np.asarray(initial.shape, float))
-        raise TypeError(f"unknown initial condition {initial!r}")
-
-    def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
-        self.state = self.initial_state(initial)
-        self.steps_taken = 0
-        return self.C @ self.state, {"time": 0.0}
-
-    def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
-        self.state = self.Phi @ self.state + self.Gamma @ force
-        self.steps_taken += 1
-        y = self.C @ self.state
-        check_finite(self.name, self.time, y, self.spec.divergence_bound)
-        return y, {"time": self.time}
-
-    @property
-    def time(self) -> float:
-        return self.steps_taken * self.spec.control_period
-
-    def nodal_field(self) -> NodalField:
-        v, n = self.field @ self.state, self.field.shape[0] // 4
-        return NodalField(v[:n], v[n : 2 * n], v[2 * n : 3 * n], v[3 * n :])
-
-    def close(self) -> None:
-        pass
+FE_PLANT_ELEMENTS = 24  # twice the design mesh: more modes and true spillover, as a real structure has
 
 
 def _fe_field_rows(fe: FEModel, field_x: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -103,9 +30,23 @@ def _fe_field_rows(fe: FEModel, field_x: tuple[float, ...]) -> tuple[np.ndarray,
     return W, S
 
 
+def fe_load(fe: FEModel, x: float) -> np.ndarray:
+    """Input column of a unit transverse force at x for the state [e'; e]: [M^-1 b(x); 0]."""
+    return np.concatenate([spd_solve(fe.M, fe.point_vector(x)), np.zeros(fe.size)])
+
+
+def fe_state_space(fe: FEModel, damping: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the FE beam with material damping D_e for the layout's actuators and sensors
+    (state [e'; e], eq. 21): the one builder of the FE plant's matrices, also for the stability sweeps."""
+    A = state_matrix(fe.M, fe.G + damping, fe.K)
+    B = np.stack([fe_load(fe, x) for x in layout.actuator_x], -1)
+    C = np.hstack([np.zeros((len(layout.sensor_x), fe.size)), np.stack([fe.point_vector(x) for x in layout.sensor_x])])
+    return A, B, C
+
+
 def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -> np.ndarray:
     """(w, w') at the design nodes -> FE DOF vector, Hermite-interpolated, u = 0."""
-    w, slope = hermite_interpolate(np.asarray(field_x), shape[:, 0], shape[:, 1], fe.node_x[1:])
+    w, slope = hermite.interpolate(np.asarray(field_x), shape[:, 0], shape[:, 1], fe.node_x[1:])
     e = np.zeros(fe.size)
     e[fe.w_dofs], e[fe.slope_dofs] = w, slope
     return e
@@ -113,10 +54,10 @@ def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -
 
 class FEPlant(LinearPlant):
     """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, modal damping
-    ``spec.damping_ratio`` in every planar mode; 24 elements by default, so it differs from
+    ``spec.damping_ratio`` in every planar mode; FE_PLANT_ELEMENTS elements by default, so it differs from
     the 12-element 6-mode design model as a real structure would (more modes, true spillover)."""
 
-    def __init__(self, spec: PlantSpec, *, elements: int = 24, spinup_substeps: int = 4) -> None:
+    def __init__(self, spec: PlantSpec, *, elements: int = FE_PLANT_ELEMENTS, spinup_substeps: int = 4) -> None:
         beam, spin = spec.beam, spec.spin
         self.fe = fe = assemble(beam, spin.omega, elements, axial=True)
         n = fe.size
@@ -124,15 +65,12 @@ class FEPlant(LinearPlant):
         W, S = _fe_field_rows(fe, spec.layout.field_x)
         Z = np.zeros_like(W)
         field = np.block([[Z, W], [Z, S], [W, Z], [S, Z]])
-        C = np.hstack([np.zeros((len(spec.layout.sensor_x), n)), np.stack([fe.point_vector(x) for x in spec.layout.sensor_x])])
-
-        def load(x: float) -> np.ndarray:
-            return np.concatenate([spd_solve(fe.M, fe.point_vector(x)), np.zeros(n)])
+        A, _, C = fe_state_space(fe, self.D_e, spec.layout)
 
         def from_field(shape: np.ndarray) -> np.ndarray:
             return np.concatenate([np.zeros(n), _shape_to_dofs(fe, spec.layout.field_x, shape)])
 
-        super().__init__("fe", spec, state_matrix(fe.M, fe.G + self.D_e, fe.K), load, C, field, from_field)
+        super().__init__("fe", spec, A, functools.partial(fe_load, fe), C, field, from_field)
         if not spin.constant:
             self._nodal_force = np.stack([fe.point_vector(x) for x in spec.layout.actuator_x], -1)
             self._spinup = _SpinUpIntegrator(beam, elements, self.D_e, spin, spec.control_period, spinup_substeps)
@@ -217,7 +155,7 @@ class ModalPlant(LinearPlant):
     (complex reduction, modal damping), so modes beyond the controlled ones are residual modes
     driven by the same force and seen by the same sensor (control and observation spillover)."""
 
-    def __init__(self, spec: PlantSpec, *, modes: int = 6, elements: int = 12) -> None:
+    def __init__(self, spec: PlantSpec, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> None:
         fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
         D = damping_matrix(fe, zeta=spec.damping_ratio)
         self.model: ModalModel = modal_model(
@@ -240,19 +178,14 @@ class ModalPlant(LinearPlant):
         super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)
 
 
-def _modes_result(lam: np.ndarray, axial: np.ndarray, scale: float) -> dict:
-    omega = lam * scale
-    return {"lambda": lam.tolist(), "axial_lambda": axial.tolist(), "omega_rad_s": omega.tolist(), "hz": (omega / (2 * np.pi)).tolist()}
-
-
-def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = 24) -> dict:
+def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMENTS) -> dict:
     """Frequencies of the full-order FE plant (complex modes: Coriolis included)."""
     lam, axial = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=True, count=count)
-    return _modes_result(lam, axial, spec.beam.frequency_scale)
+    return mode_table(lam, axial, spec.beam.frequency_scale)
 
 
-def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = 12) -> dict:
+def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> dict:
     """Frequencies of the m-mode modal plant (its kept modes only)."""
     fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
     model = modal_model(fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x)
-    return _modes_result(model.omega[:count] / spec.beam.frequency_scale, np.zeros(0), spec.beam.frequency_scale)
+    return mode_table(model.omega[:count] / spec.beam.frequency_scale, np.zeros(0), spec.beam.frequency_scale)

@@ -38,6 +38,7 @@ import mujoco
 import numpy as np
 from scipy import linalg
 
+from plants import hermite
 from plants.beam import InputError, require_positive
 from plants.protocol import (
     Impulse,
@@ -48,7 +49,7 @@ from plants.protocol import (
     PlantSpec,
     TipLoad,
     check_finite,
-    hermite_interpolate,
+    mode_table,
     substeps_per_period,
 )
 
@@ -384,6 +385,10 @@ class MuJoCoPlant:
             slope_rate=np.where(inside, phi_rate[body], 0.0),
         )
 
+    def linearise(self) -> None:
+        """No linear model yet: the runner falls back to the simulated energy."""
+        return None
+
     def close(self) -> None:
         self.model = None
         self.data = None
@@ -447,7 +452,7 @@ class MuJoCoPlant:
         if shape.shape != (len(field_x), 2):
             raise InputError(f"modal shape must have shape ({len(field_x)}, 2), got {shape.shape}")
         centres = self.chain.spring_x + self.chain.body_length / 2
-        _, slope = hermite_interpolate(field_x, shape[:, 0], shape[:, 1], centres)
+        _, slope = hermite.interpolate(field_x, shape[:, 0], shape[:, 1], centres)
         return np.diff(np.arctan(slope), prepend=0.0)
 
     def _impulse_velocity(self, x: float, impulse: float, omega: float) -> np.ndarray:
@@ -465,10 +470,5 @@ def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS) 
         raise InputError(f"count must be an integer in 1..{segments} (the chain's modes), got {count!r}")
     lin = build(spec, segments).linearisation
     omega = undamped_modes(lin)[0][:count]
-    return {
-        "lambda": (omega / spec.beam.frequency_scale).tolist(),
-        "axial_lambda": [],
-        "omega_rad_s": omega.tolist(),
-        "hz": (omega / (2 * math.pi)).tolist(),
-        "zeta": modal_damping(lin)[:count].tolist(),
-    }
+    scale = spec.beam.frequency_scale
+    return mode_table(omega / scale, np.zeros(0), scale, modal_damping(lin)[:count])

@@ -8,6 +8,8 @@ Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` hol
 transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
 ``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
 at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
+``linearise()`` returns the plant's own linear model about its spinning steady state (or None
+for a plant that has none), from which the harness takes its stability verdict.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from plants.beam import Beam, InputError, Layout, Spin
+from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
 
 DEFAULT_CONTROL_PERIOD = 5e-5  # 20 kHz: Nyquist above every controlled mode at eta = 3
 DEFAULT_TIP_LOAD = 10.0  # N; static tip load released at t = 0 (the paper's kind of start)
@@ -40,7 +42,7 @@ class PlantSpec:
     """Everything a plant is built from: physical data and interface, nothing of a controller."""
 
     beam: Beam = field(default_factory=Beam)
-    spin: Spin = field(default_factory=lambda: Spin(3.0 * Beam().frequency_scale))
+    spin: Spin = field(default_factory=lambda: Spin(DEFAULT_ETA * Beam().frequency_scale))
     control_period: float = DEFAULT_CONTROL_PERIOD
     damping_ratio: float = 0.0  # material damping; modal ratio (FE), matched on mode 1 elsewhere
     layout: Layout = field(default_factory=Layout)
@@ -93,6 +95,33 @@ class NodalField:
     slope_rate: np.ndarray
 
 
+@dataclass(frozen=True)
+class Linearisation:
+    """A plant about its spinning steady state, in the plant's own state co-ordinates x.
+
+    As integrated, over one control period with the force held: x_{k+1} = Phi x_k + Gamma F_k,
+    y_k = C x_k. Where the plant has it, the continuous physics x' = A x + B F as well (its exact
+    zero-order hold is what an ideal integrator would give)."""
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    C: np.ndarray
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+
+
+def mode_table(lam: np.ndarray, axial_lam: np.ndarray, scale: float, zeta: np.ndarray | None = None) -> dict:
+    """The one format of every plant's modes(): bending lambda ascending, axial lambda apart,
+    omega [rad/s], f [Hz] and (where the plant knows it) the modal damping ratio of each bending mode."""
+    lam = np.asarray(lam, float)
+    omega = lam * scale
+    table = {"lambda": lam.tolist(), "axial_lambda": np.asarray(axial_lam, float).tolist(),
+             "omega_rad_s": omega.tolist(), "hz": (omega / (2 * math.pi)).tolist()}
+    if zeta is not None:
+        table["zeta"] = np.asarray(zeta, float).tolist()
+    return table
+
+
 @runtime_checkable
 class Plant(Protocol):
     name: str
@@ -104,6 +133,8 @@ class Plant(Protocol):
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]: ...
 
     def nodal_field(self) -> NodalField: ...
+
+    def linearise(self) -> Linearisation | None: ...
 
     def close(self) -> None: ...
 
@@ -127,18 +158,3 @@ def check_finite(plant: str, time: float, deflection: np.ndarray, bound: float) 
     if not peak <= bound:  # False for NaN too
         reason = "non-finite state" if not np.isfinite(peak) else f"deflection {peak:.3g} m beyond the bound {bound:g} m"
         raise PlantDiverged(plant, time, reason)
-
-
-def hermite_interpolate(
-    x_nodes: np.ndarray, w: np.ndarray, slope: np.ndarray, x: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Cubic Hermite interpolation of a nodal (w, w') field to positions x; returns (w, w')."""
-    x_nodes = np.asarray(x_nodes, float)
-    x = np.asarray(x, float)
-    e = np.clip(np.searchsorted(x_nodes, x, side="right") - 1, 0, len(x_nodes) - 2)
-    h = x_nodes[e + 1] - x_nodes[e]
-    s = (x - x_nodes[e]) / h
-    w0, w1, t0, t1 = w[e], w[e + 1], slope[e] * h, slope[e + 1] * h
-    value = (2 * s**3 - 3 * s**2 + 1) * w0 + (s**3 - 2 * s**2 + s) * t0 + (-2 * s**3 + 3 * s**2) * w1 + (s**3 - s**2) * t1
-    deriv = ((6 * s**2 - 6 * s) * w0 + (3 * s**2 - 4 * s + 1) * t0 + (-6 * s**2 + 6 * s) * w1 + (3 * s**2 - 2 * s) * t1) / h
-    return value, deriv

@@ -258,3 +258,23 @@ def test_energy_measures() -> None:
     assert mu.shape == (5,) and np.all(np.diff(mu) < 0) and mu[3] < 1e-3  # 4 controlled modes: tiny rest
     R_s, R_r = energy_parameters(p.model, x0[None, :], 4)
     assert R_s[0] + R_r[0] == pytest.approx(p.model.energy_terms(x0).sum())
+
+
+def test_loop_margins_of_a_delayed_integrator_match_the_analytic_answer():
+    """L(z) = kT / ((z - 1) z), an integrating plant behind a one-sample delay: the phase is
+    -pi/2 - 3 theta / 2 at z = e^(j theta), so it crosses -180 deg at theta = pi/3 with |L| = kT
+    (gain margin 1/(kT)) and |L| = 1 at theta = 2 asin(kT/2) (phase margin pi/2 - 3 asin(kT/2))."""
+    from types import SimpleNamespace
+
+    from controllers.analysis import loop_margins
+
+    T, k = 1e-3, 200.0
+    # controller xi+ = y, F = -xi: H(z) = -1/z, so L = -H P = P / z
+    delay = SimpleNamespace(control_period=T, delay_samples=0, K=np.eye(1), Ld=np.eye(1), Ad=np.zeros((1, 1)),
+                            Bd=np.zeros((1, 1)), C=np.zeros((1, 1)))
+    margins, _, _ = loop_margins(np.eye(1), np.array([[k * T]]), np.eye(1), delay)
+    kT = k * T
+    assert margins.gain_margin_db == pytest.approx(-20 * np.log10(kT), rel=1e-9)
+    assert margins.phase_crossover_rad_s == pytest.approx(np.pi / 3 / T, rel=1e-9)
+    assert margins.phase_margin_deg == pytest.approx(np.degrees(np.pi / 2 - 3 * np.arcsin(kT / 2)), rel=1e-9)
+    assert margins.gain_crossover_rad_s == pytest.approx(2 * np.arcsin(kT / 2) / T, rel=1e-9)

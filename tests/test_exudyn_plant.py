@@ -54,13 +54,13 @@ def test_spinning_modes_match_the_fe_model_with_coriolis():
 
 def test_damping_is_calibrated_on_the_first_mode():
     spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
-    zeta = modes(spec, 4)["damping_ratio"]
+    zeta = modes(spec, 4)["zeta"]
     assert zeta[0] == pytest.approx(0.02, rel=1e-5)
     # stiffness-proportional (Kelvin-Voigt) damping grows roughly with frequency: 12.6, 36, 72 %
     assert 0.1 < zeta[1] < zeta[2] < zeta[3] < 1.0
     assert kelvin_voigt_beta(spec) > 0.0
     assert kelvin_voigt_beta(PlantSpec(spin=SPIN)) == 0.0
-    assert modes(PlantSpec(spin=SPIN), 4)["damping_ratio"] == [0.0] * 4
+    assert modes(PlantSpec(spin=SPIN), 4)["zeta"] == [0.0] * 4
 
 
 @pytest.mark.crosssim

@@ -5,7 +5,8 @@ import pytest
 from scipy import linalg
 
 from plants.beam import Beam, Spin
-from plants.fe_plant import FEPlant, ModalPlant, zoh
+from plants.fe_plant import FEPlant, ModalPlant
+from plants.linear import zoh
 from plants.protocol import Impulse, ModalDisplacement, PlantSpec, TipLoad
 
 BEAM = Beam()

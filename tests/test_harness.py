@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.recording import read_scalars, write_recording
-from harness.runner import run_closed_loop
-from harness.scenario import Scenario
+from harness.output.recording import read_scalars, write_recording
+from harness.closed_loop.runner import run_closed_loop
+from harness.closed_loop.scenario import Scenario
 from plants.protocol import DEFAULT_CONTROL_PERIOD, NodalField, Plant, PlantDiverged, PlantSpec, TipLoad
 from plants.registry import PLANTS, make_plant
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.runner import run_closed_loop
-from harness.scenario import Scenario
+from harness.closed_loop.runner import run_closed_loop
+from harness.closed_loop.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.long, pytest.mark.crosssim]

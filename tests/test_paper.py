@@ -12,7 +12,7 @@ import pytest
 from controllers.analysis import spillover_shift
 from controllers.design import PAPER_INPUT_WEIGHT, design_controller
 from harness.cli import main
-from harness.gains_cmd import gains_report
+from controllers.analysis import gains_report
 from plants.beam import Beam, spin_from
 from plants.fe_plant import ModalPlant
 from plants.protocol import PlantSpec

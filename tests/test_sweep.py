@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.scenario import Scenario
-from harness.sweep_exec import Dataset, dask_client, run_sweep, simulate_point
-from harness.sweep_linear import plant_matrices, stability_rows
-from harness.sweep_spec import Point, load_sweep, parse_sweep
+from harness.closed_loop.scenario import Scenario
+from harness.sweep.execute import Dataset, dask_client, run_sweep, simulate_point
+from harness.sweep.linear import plant_matrices, stability_rows
+from harness.sweep.spec import Point, load_sweep, parse_sweep
 from plants.beam import InputError
 from plants.fe_plant import FEPlant
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from harness.golden import GOLDEN, compare
+from harness.validation.golden import GOLDEN, compare
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,7 +60,7 @@ def test_golden_values(quick_validation):
 
 
 def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
-    from harness.validate import validation
+    from harness.validation.run import validation
     from plants import registry
 
     monkeypatch.setitem(registry.PLANTS, "exudyn", ("plants.not_installed_simulator", "Plant", "modes"))

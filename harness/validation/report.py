@@ -10,7 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.scenario import SCHEMES  # noqa: E402
+from harness.closed_loop.scenario import SCHEMES  # noqa: E402
+from plants.beam import DEFAULT_ETA  # noqa: E402
+from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
 PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
 
@@ -79,7 +81,8 @@ def write_report(out: Path, payload: dict, results: dict) -> Path:
     lines = [
         "# Validation: the paper's controller against independent plants",
         "",
-        f"Paper's beam at eta = 3, control at {1 / 5e-5:.0f} Hz, tip-load start (10 N released at t = 0), "
+        f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
+        f"({DEFAULT_TIP_LOAD:g} N released at t = 0), "
         f"{payload['duration']:g} s per run. Plants: {', '.join(payload['frequencies'])}.",
         "",
     ]

@@ -24,9 +24,9 @@ from typing import TextIO
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness.runner import design_for
-from harness.sweep_linear import LRU, stability_rows
-from harness.sweep_spec import FIELD_TYPES, Point, SweepSpec
+from harness.closed_loop.runner import design_for
+from harness.sweep.linear import LRU, stability_rows
+from harness.sweep.spec import FIELD_TYPES, Point, SweepSpec
 from plants.beam import InputError
 from plants.protocol import PlantDiverged
 
@@ -81,7 +81,7 @@ _PLANTS = LRU(8, on_evict=lambda plant: plant.close())
 
 def simulate_point(point: Point, limit: float) -> dict:
     """Time-simulate one point through the harness; never raises."""
-    from harness.runner import run_closed_loop
+    from harness.closed_loop.runner import run_closed_loop
     from plants.registry import make_plant
 
     started = time.perf_counter()

@@ -12,10 +12,9 @@ import json
 
 import numpy as np
 
-from harness.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
-from plants.beam import Beam, InputError, Spin
-
-GAIN_SCHEMES = ("rotating", "nonrotating", "published")
+from controllers.analysis import GAIN_SCHEMES
+from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
+from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,73 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--observer-abscissa", type=float, default=-10.0, help="placement: shift of each pole [1/s] (default -10)"
     )
-    parser.add_argument(
-        "--control-period", type=float, default=5e-5, help="sampling period of the digital loop [s] (default 5e-5)"
-    )
+    parser.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
+                        help=f"sampling period of the digital loop [s] (default {DEFAULT_CONTROL_PERIOD:g})")
     add_beam_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def pairs(values: np.ndarray) -> list[list[float]]:
-    """Complex values as [re, im] pairs, ordered by |im| then re."""
-    values = np.asarray(values, complex)
-    order = np.lexsort((values.real, np.abs(values.imag)))
-    return [[float(v.real), float(v.imag)] for v in values[order]]
-
-
-def gains_report(
-    scheme: str,
-    *,
-    beam: Beam,
-    spin: Spin,
-    damping: float,
-    elements: int = 12,
-    control_period: float = 5e-5,
-    **design_options,
-) -> dict:
-    """Design ``scheme`` and close the loop around the 6-mode plant with modal damping ``damping``."""
-    from controllers.analysis import continuous_poles, discrete_poles, equivalent_s, max_real, residual_poles
-    from controllers.design import design_controller
-    from controllers.runtime import DigitalController
-    from plants.fe_plant import ModalPlant
-    from plants.protocol import PlantSpec
-
-    if scheme not in GAIN_SCHEMES:
-        raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {scheme!r}")
-    if not (np.isfinite(damping) and 0 <= damping < 1):
-        raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {damping!r}")
-    design = design_controller(
-        scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options
-    )
-    plant = ModalPlant(
-        PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements
-    )
-    poles = continuous_poles(plant.model, design)
-    sampled = equivalent_s(
-        discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period
-    )
-    scale = beam.frequency_scale
-    return {
-        "scheme": scheme,
-        "eta": spin.omega / scale,
-        "damping": damping,
-        "input_weight": design.input_weight,
-        "observer_gain": design.observer_gain.ravel().tolist(),
-        "controller_gain": design.controller_gain.ravel().tolist(),
-        "observer_poles": pairs(design.observer_poles),
-        "regulator_poles": pairs(design.regulator_poles),
-        "added_damping": design.added_damping.tolist(),
-        "closed_loop_poles": pairs(poles),
-        "max_real_closed_loop": max_real(poles),
-        "residual_poles": pairs(residual_poles(plant.model, design.controlled, poles)),
-        "control_period": control_period,
-        "max_real_sampled_loop": max_real(sampled),
-        "residual_poles_sampled": pairs(residual_poles(plant.model, design.controlled, sampled)),
-        "notes": design.notes,
-    }
-
-
 def report_from_args(args: argparse.Namespace) -> dict:
+    from controllers.analysis import gains_report
+
     beam = beam_from_args(args)
     return gains_report(
         args.scheme,

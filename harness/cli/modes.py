@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from harness.options import add_beam_arguments, beam_from_args, check_elements, is_default_beam, spin_from_args
+from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, is_default_beam, spin_from_args
 from plants.beam import InputError
 from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
 

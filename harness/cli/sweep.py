@@ -1,13 +1,13 @@
 """`python -m harness sweep FILE`: spin-rate and model-mismatch sweeps on Dask, stability maps.
 
-The sweep file (TOML, see harness/sweep_spec.py and sweeps/) names a base scenario and the axes,
+The sweep file (TOML, see harness/sweep/spec.py and sweeps/) names a base scenario and the axes,
 as grids or a seeded Monte Carlo sample; every point is a closed-loop run through the harness
 ([simulate]) or a batched eigenvalue evaluation of the linear loop ([stability]). Modules:
 
-* harness/sweep_spec.py: the sweep file and its points (hash keys);
-* harness/sweep_linear.py: the vectorised stability path for the fe and modal plants;
-* harness/sweep_exec.py: Dask execution, per-worker caches, the resumable Parquet dataset, progress;
-* harness/sweep_report.py: stability maps, tip-RMS plot, summary.md, worst-point recordings.
+* harness/sweep/spec.py: the sweep file and its points (hash keys);
+* harness/sweep/linear.py: the vectorised stability path for the fe and modal plants;
+* harness/sweep/execute.py: Dask execution, per-worker caches, the resumable Parquet dataset, progress;
+* harness/sweep/report.py: stability maps, tip-RMS plot, summary.md, worst-point recordings.
 
 Output folder (default logs/sweep/NAME): results/ (the dataset; rerunning skips what is there),
 summary.md, stability_*.png, tip_rms.png, recordings/worst*.rrd, sweep.json.
@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.sweep_exec import FLUSH_ROWS, FLUSH_SECONDS
+from harness.sweep.execute import FLUSH_ROWS, FLUSH_SECONDS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,12 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.artifacts import output_dir, write_json
-    from harness.sweep_exec import Dataset, dask_client, pending_points, run_sweep
+    from harness.output.artifacts import output_dir, write_json
+    from harness.sweep.execute import Dataset, dask_client, pending_points, run_sweep
     from plants.beam import InputError
-    from harness.sweep_report import (boundaries, plot_stability, plot_tip_rms, record_worst, section_rows,
+    from harness.sweep.report import (boundaries, plot_stability, plot_tip_rms, record_worst, section_rows,
                                       write_summary)
-    from harness.sweep_spec import load_sweep
+    from harness.sweep.spec import load_sweep
 
     if args.flush_rows < 1:
         raise InputError(f"--flush-rows must be an integer >= 1, got {args.flush_rows}")

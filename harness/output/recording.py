@@ -10,7 +10,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from harness.runner import RunResult
+from harness.closed_loop.runner import RunResult
 
 APPLICATION_ID = "rotating_beam_avc"
 BEAM_FRAME_RATE = 1000.0  # Hz of the animated beam (the scalars keep every control step)

@@ -14,13 +14,13 @@ from plants.beam import InputError  # noqa: E402
 
 # command -> (module, one-line help)
 COMMANDS = {
-    "modes": ("harness.modes_cmd", "natural frequencies of the beam (FE, Exudyn or MuJoCo) and the paper's Table 1"),
-    "gains": ("harness.gains_cmd", "observer and LQR gains of a scheme, with the 6-mode closed-loop poles"),
-    "paper": ("harness.paper", "reproduce the paper's simulation (Figures 4-12) with a markdown summary"),
-    "run": ("harness.run_cmd", "one closed-loop run: a plant against a controller scheme, recorded to .rrd"),
-    "validate": ("harness.validate", "the main job: every plant x scheme x damping, agreement report"),
-    "sweep": ("harness.sweep", "spin-rate and model-mismatch sweeps on Dask, stability maps"),
-    "golden": ("harness.golden", "regenerate tests/golden/ from `validate --quick` after an intended change"),
+    "modes": ("harness.cli.modes", "natural frequencies of the beam (FE, Exudyn or MuJoCo) and the paper's Table 1"),
+    "gains": ("harness.cli.gains", "observer and LQR gains of a scheme, with the 6-mode closed-loop poles"),
+    "paper": ("harness.cli.paper", "reproduce the paper's simulation (Figures 4-12) with a markdown summary"),
+    "run": ("harness.cli.run", "one closed-loop run: a plant against a controller scheme, recorded to .rrd"),
+    "validate": ("harness.cli.validate", "the main job: every plant x scheme x damping, agreement report"),
+    "sweep": ("harness.cli.sweep", "spin-rate and model-mismatch sweeps on Dask, stability maps"),
+    "golden": ("harness.cli.golden", "regenerate tests/golden/ from `validate --quick` after an intended change"),
 }
 
 

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.scenario import SCHEMES, Scenario
-from harness.sweep_exec import Outcome
-from harness.sweep_spec import FIELD_TYPES, Section, SweepSpec
+from harness.closed_loop.scenario import SCHEMES, Scenario
+from harness.sweep.execute import Outcome
+from harness.sweep.spec import FIELD_TYPES, Section, SweepSpec
 
 FEW = 6  # an axis with at most this many values becomes facets or lines, not a plot axis
 MAX_FACETS = 12
@@ -288,8 +288,8 @@ def worst_points(rows: list[dict], count: int) -> list[dict]:
 
 def record_worst(rows: list[dict], count: int, folder: Path) -> list[Path]:
     """Rerun the worst points locally and write one .rrd each (a sweep never records every point)."""
-    from harness.recording import write_recording
-    from harness.runner import run_closed_loop
+    from harness.output.recording import write_recording
+    from harness.closed_loop.runner import run_closed_loop
 
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("worst*.rrd"):

@@ -6,23 +6,29 @@ import argparse
 import json
 import sys
 
-from harness.scenario import SCHEMES, Scenario
+from harness.closed_loop.scenario import SCHEMES, Scenario
+from plants.protocol import DEFAULT_TIP_LOAD
 from plants.registry import PLANTS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plant", default="fe", help=f"{' | '.join(PLANTS)} (default fe)")
-    parser.add_argument("--scheme", default="rotating", help=f"{' | '.join(SCHEMES)} (default rotating)")
-    parser.add_argument("--damping", type=float, default=0.02, help="plant material damping ratio (default 0.02)")
-    parser.add_argument("--duration", type=float, default=0.5, help="simulated seconds (default 0.5)")
-    parser.add_argument("--initial", default="tip-load", help="tip-load[:FORCE_N] | mode:K | impulse:NODE (default tip-load, 10 N)")
-    parser.add_argument("--eta", type=float, default=3.0, help="spin eta (default 3)")
-    parser.add_argument("--spin-up", type=float, default=0.0, help="quintic spin-up from rest over this many seconds (default 0)")
-    parser.add_argument("--control-rate", type=float, default=20000.0, help="controller sampling rate [Hz] (default 20000)")
-    parser.add_argument("--physics-step", type=float, default=None,
+    d = Scenario()  # the defaults are the scenario's own
+    parser.add_argument("--plant", default=d.plant, help=f"{' | '.join(PLANTS)} (default {d.plant})")
+    parser.add_argument("--scheme", default=d.scheme, help=f"{' | '.join(SCHEMES)} (default {d.scheme})")
+    parser.add_argument("--damping", type=float, default=d.damping, help=f"plant material damping ratio (default {d.damping:g})")
+    parser.add_argument("--duration", type=float, default=d.duration, help=f"simulated seconds (default {d.duration:g})")
+    parser.add_argument("--initial", default=d.initial,
+                        help=f"tip-load[:FORCE_N] | mode:K | impulse:NODE (default {d.initial}, {DEFAULT_TIP_LOAD:g} N)")
+    parser.add_argument("--eta", type=float, default=d.eta, help=f"spin eta (default {d.eta:g})")
+    parser.add_argument("--spin-up", type=float, default=d.spin_up,
+                        help=f"quintic spin-up from rest over this many seconds (default {d.spin_up:g})")
+    parser.add_argument("--control-rate", type=float, default=1.0 / d.control_period,
+                        help=f"controller sampling rate [Hz] (default {1.0 / d.control_period:g})")
+    parser.add_argument("--physics-step", type=float, default=d.physics_step,
                         help="integration step [s] of the exudyn or mujoco plant (default: the plant's)")
-    parser.add_argument("--delay", type=int, default=0, help="computation delay in samples, 0 or 1 (default 0)")
-    parser.add_argument("--saturation", type=float, default=None, help="actuator force limit [N] (default none)")
+    parser.add_argument("--delay", type=int, default=d.delay_samples,
+                        help=f"computation delay in samples, 0 or 1 (default {d.delay_samples})")
+    parser.add_argument("--saturation", type=float, default=d.saturation, help="actuator force limit [N] (default none)")
     parser.add_argument("--out", default="logs/run", help="output folder (default logs/run)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
@@ -39,9 +45,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.artifacts import output_dir, run_label, save_arrays, write_json
-    from harness.recording import write_recording
-    from harness.runner import run_closed_loop
+    from harness.output.artifacts import output_dir, run_label, save_arrays, write_json
+    from harness.output.recording import write_recording
+    from harness.closed_loop.runner import run_closed_loop
 
     scenario = scenario_from_args(args)
     out = output_dir(args.out)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.runner import RunResult
+from harness.closed_loop.runner import RunResult
 from plants.beam import InputError
 
 

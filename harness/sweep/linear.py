@@ -10,32 +10,29 @@ Per point the closed-loop matrix is formed and all of a batch's eigenvalues come
   delay included (controllers.analysis.discrete_closed_loop), the loop whose abscissa the
   time-simulation path reports; abscissa = max log|z| / T. One expm per point.
 
-The FE plant's matrices come from pieces assembled once: with EI, EA scaled by e and rho A by r,
-M = r M0, K = e K_l + r Omega^2 (K_r1 - M_s1), G = r Omega G_1, and modal damping of (K, M), so
-M^-1 K = M0^-1 ((e/r) K_l + Omega^2 (K_r1 - M_s1)) and B = [M0^-1 b; 0] / r. The modal plant is
-built as the harness builds it (cached per plant configuration). The gain mismatches scale B and C.
+The FE plant's model comes from spin pieces assembled once (FEPieces) and its matrices from the
+FE plant's own builder (plants.fe_plant.fe_state_space). The modal plant is built as the harness
+builds it (cached per plant configuration). The gain mismatches scale B and C.
 """
 
 from __future__ import annotations
 
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
 import numpy as np
-from scipy import linalg
 
 from controllers.analysis import continuous_closed_loop, discrete_closed_loop
 from controllers.runtime import DigitalController
-from harness.runner import STABILITY_MARGIN, design_for
-from harness.scenario import Scenario
-from harness.sweep_spec import Point
-from plants.beam import Beam, Layout
-from plants.fe_model import spin_pieces
-from plants.fe_plant import ModalPlant
+from harness.closed_loop.runner import STABILITY_MARGIN, design_for
+from harness.closed_loop.scenario import Scenario
+from harness.sweep.spec import Point
+from plants.beam import Beam
+from plants.fe_model import FEModel, SpinPieces, damping_matrix, spin_pieces
+from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_state_space
 
-FE_ELEMENTS = 24  # FEPlant's default mesh (tests check these matrices against FEPlant's)
 CACHE_SIZE = 64  # plant configurations / designs kept per process
 
 
@@ -70,48 +67,31 @@ def controller_for(s: Scenario) -> DigitalController:
 
 @dataclass(frozen=True)
 class FEPieces:
-    """The nominal FE beam's matrices, from which any (eta, EI, rho A, damping) plant is formed."""
+    """The nominal FE beam's spin pieces, from which the FE model of any (eta, EI, rho A) plant is
+    formed without re-assembly: with EI, EA scaled by e and rho A by r, M = r M0,
+    K = e K_l + r Omega^2 K_spin and G = r Omega G_1."""
 
-    M0: np.ndarray
-    M0_inv: np.ndarray
-    K_elastic: np.ndarray  # K_l (bending and axial), scales with EI (and EA)
-    K_spin: np.ndarray  # K_r1 - M_s1 per Omega^2
-    G_unit: np.ndarray  # Coriolis per Omega
-    load: np.ndarray  # (n, n_act): M0^-1 b
-    sensor: np.ndarray  # (n_sens, n)
+    pieces: SpinPieces
 
     @classmethod
-    def assemble(cls, beam: Beam, layout: Layout, elements: int = FE_ELEMENTS) -> FEPieces:
-        pieces = spin_pieces(beam, elements)
-        rest = pieces.rest
-        M0_inv = linalg.inv(rest.M)
-        b = np.stack([rest.point_vector(x) for x in layout.actuator_x], -1)
-        return cls(M0=rest.M, M0_inv=M0_inv, K_elastic=rest.K, K_spin=pieces.K_spin, G_unit=pieces.G_unit, load=M0_inv @ b,
-                   sensor=np.stack([rest.point_vector(x) for x in layout.sensor_x]))
+    def assemble(cls, beam: Beam, elements: int = FE_PLANT_ELEMENTS) -> FEPieces:
+        return cls(spin_pieces(beam, elements))
 
-    def matrices(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, C) of FEPlant(scenario.plant_spec()) at constant spin."""
+    def model(self, scenario: Scenario) -> FEModel:
+        """The FE model FEPlant(scenario.plant_spec()) assembles, at constant spin."""
         spec, nominal = scenario.plant_spec(), scenario.design_beam()
         e, r = spec.beam.EI / nominal.EI, spec.beam.rho_A / nominal.rho_A
-        omega = spec.spin.omega
-        K = (e / r) * self.K_elastic + omega**2 * self.K_spin  # K / r
-        n = K.shape[0]
-        MinvD = omega * (self.M0_inv @ self.G_unit)
-        if spec.damping_ratio > 0:  # modal damping of (K, M): M^-1 D = psi diag(2 zeta omega_k) psi^T M0
-            lam, psi = linalg.eigh(K, self.M0)
-            MinvD = MinvD + (psi * (2 * spec.damping_ratio * np.sqrt(np.maximum(lam, 0.0)))) @ (psi.T @ self.M0)
-        A = np.block([[-MinvD, -self.M0_inv @ K], [np.eye(n), np.zeros((n, n))]])
-        B = np.vstack([self.load / r, np.zeros_like(self.load)])
-        C = np.hstack([np.zeros_like(self.sensor), self.sensor])
-        return A, B, C
+        omega, rest = spec.spin.omega, self.pieces.rest
+        return replace(rest, beam=spec.beam, omega=omega, M=r * rest.M, K=e * rest.K + r * omega**2 * self.pieces.K_spin,
+                       G=r * omega * self.pieces.G_unit, K_elastic=e * rest.K_elastic)
 
 
 def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
     if scenario.plant == "fe":
-        pieces = _PIECES.get_or_make((scenario.design_beam(), Layout()),
-                                     lambda: FEPieces.assemble(scenario.design_beam(), Layout()))
-        return pieces.matrices(scenario)
+        pieces = _PIECES.get_or_make(scenario.design_beam(), lambda: FEPieces.assemble(scenario.design_beam()))
+        fe = pieces.model(scenario)
+        return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping), scenario.plant_spec().layout)
     spec = scenario.plant_spec()
     plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
     return plant.A, plant.B, plant.C

@@ -7,16 +7,15 @@ from __future__ import annotations
 
 import functools
 import time
-from types import SimpleNamespace
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
-from controllers.analysis import discrete_poles, energy_parameters
-from harness.projection import ModalProjector
-from harness.scenario import Scenario
+from controllers.analysis import energy_parameters, sampled_abscissa, transition_poles
+from harness.closed_loop.projection import ModalProjector
+from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, Spin
 from plants.protocol import Plant, PlantDiverged
 from plants.registry import make_plant
@@ -99,8 +98,16 @@ def energy_basis(scenario: Scenario) -> Design:
     return design_for(scenario, "rotating")
 
 
-def build(scenario: Scenario) -> tuple[Plant, Design]:
-    return make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options()), design_for(scenario)
+def sampled_loop_abscissa(scenario: Scenario, plant: Plant, controller: DigitalController) -> float | None:
+    """Spectral abscissa [1/s] of the plant's linearisation closed by the digital controller, with
+    the gain mismatches; None for a saturated loop (not linear) or a plant without a linear model."""
+    if scenario.saturation is not None:
+        return None
+    lin = plant.linearise()
+    if lin is None:
+        return None
+    z = transition_poles(lin.Phi, lin.Gamma * scenario.actuator_gain, scenario.sensor_gain * lin.C, controller)
+    return sampled_abscissa(z, scenario.control_period)
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
@@ -108,9 +115,9 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     """Run ``scenario``; a plant and designs may be passed in to reuse them across runs (the
     caller then closes the plant)."""
     owns_plant = plant is None
-    if plant is None or design is None:
-        built_plant, built_design = build(scenario)
-        plant, design = plant or built_plant, design or built_design
+    if plant is None:
+        plant = make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options())
+    design = design or design_for(scenario)
     controller = DigitalController(design, control_period=scenario.control_period, delay_samples=scenario.delay_samples,
                                    saturation=scenario.saturation)
     energy_design = energy_design or (design if scenario.scheme in ("rotating", "published") else energy_basis(scenario))
@@ -128,6 +135,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
 
+    abscissa = sampled_loop_abscissa(scenario, plant, controller)  # before the run: the steady state
     started = time.perf_counter()
     diverged = None
     interrupted = False
@@ -156,10 +164,6 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         if owns_plant:
             plant.close()
     kept = max(complete, 1)
-    abscissa = None
-    if hasattr(plant, "A") and scenario.saturation is None:  # linear plant: exact sampled-loop poles
-        seen = SimpleNamespace(A=plant.A, B=plant.B * scenario.actuator_gain, C=plant.C * scenario.sensor_gain)
-        abscissa = float(np.max(np.log(np.abs(discrete_poles(seen, controller))))) / scenario.control_period
     fields = fields[:kept]
     modal = energy_projector.modal_state(*fields.transpose(1, 0, 2))
     controlled, residual = energy_parameters(energy_design.model, modal, energy_design.controlled)

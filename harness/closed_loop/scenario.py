@@ -8,8 +8,8 @@ import functools
 import math
 from dataclasses import asdict, dataclass, replace
 
-from controllers.design import SCHEMES
-from plants.beam import Beam, InputError, Layout, Spin
+from controllers.design import PLANT_MODES, SCHEMES
+from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec, TipLoad
 from plants.registry import PLANTS
 
@@ -22,7 +22,7 @@ class Scenario:
     damping: float = 0.02  # plant material damping ratio
     duration: float = 0.5  # s
     initial: str = "tip-load"  # tip-load[:F] | mode:K | impulse:NODE
-    eta: float = 3.0
+    eta: float = DEFAULT_ETA
     spin_up: float = 0.0  # s of quintic spin-up from rest (0: constant spin)
     control_period: float = DEFAULT_CONTROL_PERIOD
     physics_step: float | None = None  # Exudyn and MuJoCo only; None: the plant's default
@@ -88,13 +88,14 @@ class Scenario:
                 return Impulse(x=layout.node_x(node))
             if kind == "mode":
                 mode = int(value)
-                if not 1 <= mode <= 6:
+                if not 1 <= mode <= PLANT_MODES:
                     raise ValueError
                 return ModalDisplacement(mode=mode, shape=mode_shape(self.design_beam(), self.design_spin(), mode))
         except ValueError:
             pass
         raise InputError(
-            f"initial condition must be tip-load[:FORCE_N], mode:K (K in 1..6) or impulse:NODE (NODE in 2..{layout.design_elements + 1}), "
+            f"initial condition must be tip-load[:FORCE_N], mode:K (K in 1..{PLANT_MODES}) or "
+            f"impulse:NODE (NODE in 2..{layout.design_elements + 1}), "
             f"got {self.initial!r}"
         )
 
@@ -119,12 +120,11 @@ def mode_shape(beam: Beam, spin: Spin, mode: int):
     (cached: a scenario parses its initial condition when made and again when run)."""
     import numpy as np
 
-    from plants.fe_model import assemble
-    from plants.modal import modal_model
+    from controllers.design import design_model
 
     layout = Layout()
-    fe = assemble(beam, spin.omega, layout.design_elements, axial=True)
-    model = modal_model(fe, 6, inputs_x=layout.actuator_x, outputs_x=layout.sensor_x)
+    model = design_model(beam, spin.omega, layout, PLANT_MODES, layout.design_elements)
+    fe = model.fe
     phi = model.shapes[:, mode - 1]
     w = np.concatenate([[0.0], phi[fe.w_dofs]])
     slope = np.concatenate([[0.0], phi[fe.slope_dofs]])

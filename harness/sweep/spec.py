@@ -3,7 +3,7 @@
     name = "spin_rate"             # optional; default: the file's stem
     per_point_limit = 120          # s of wall time per time-simulated point (default 120)
 
-    [base]                         # any Scenario field (harness/scenario.py), or rpm instead of eta
+    [base]                         # any Scenario field (harness/closed_loop/scenario.py), or rpm instead of eta
     duration = 0.1
 
     [simulate]                     # closed-loop time simulation of every point, any plant
@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.scenario import Scenario
+from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, InputError
 
 SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop")}

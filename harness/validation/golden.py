@@ -5,12 +5,9 @@ tests/golden/validate_quick.json after an intended change; review its diff befor
 
 from __future__ import annotations
 
-import argparse
-import json
-import tempfile
 from pathlib import Path
 
-GOLDEN = Path(__file__).resolve().parents[1] / "tests" / "golden" / "validate_quick.json"
+GOLDEN = Path(__file__).resolve().parents[2] / "tests" / "golden" / "validate_quick.json"
 RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable")
 # Relative tolerance per plant, justified by its determinism: the linear plants are exact
 # matrix products (round-off); Exudyn and MuJoCo are bitwise repeatable on one machine, and a
@@ -63,25 +60,3 @@ def compare(golden: dict, payload: dict, *, cross_platform: bool = False) -> lis
         for key, old in values.items():
             check(label, label.split("/")[0], key, old, now["runs"][label][key])
     return moved
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plants", nargs="+", default=None, help="plants to include (default: validate's)")
-
-
-def run(args: argparse.Namespace) -> int:
-    from harness.validate import DEFAULT_PLANTS, QUICK_DURATION, validation
-
-    with tempfile.TemporaryDirectory() as tmp:
-        payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
-    if payload["unavailable"]:
-        print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
-        return 1
-    old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else None
-    GOLDEN.parent.mkdir(parents=True, exist_ok=True)
-    GOLDEN.write_text(json.dumps(golden_values(payload), indent=1) + "\n")
-    if old is not None:
-        moved = compare(old, payload)
-        print("\n".join(moved) if moved else "no golden value moved")
-    print(f"wrote {GOLDEN}")
-    return 0

@@ -1,0 +1,38 @@
+"""`python -m harness paper`: the paper's own simulation (section 4), Figures 4-12 and a summary."""
+
+from __future__ import annotations
+
+import argparse
+import numpy as np
+
+from plants.beam import InputError
+from plants.protocol import DEFAULT_CONTROL_PERIOD
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out", default="logs/paper", help="run folder for the figures and report.md (default logs/paper)"
+    )
+    parser.add_argument("--duration", type=float, default=1.0, help="simulated time per run [s] (default 1)")
+    parser.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
+                        help=f"control period [s] (default {DEFAULT_CONTROL_PERIOD:g})")
+
+
+def run(args: argparse.Namespace) -> int:
+    from controllers.design import check_nyquist
+    from harness.output.artifacts import output_dir
+    from harness.paper.figures import plot_figures
+    from harness.paper.report import write_report
+    from harness.paper.reproduce import designs, pole_reports, run_all
+
+    if not (np.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration must be a finite number > 0 s, got {args.duration!r}")
+    found = designs()
+    check_nyquist(found["scheme 1"].omega, args.control_period)
+    out = output_dir(args.out)
+    traces = run_all(found, args.duration, args.control_period)
+    written = plot_figures(out, traces, found["scheme 1"].controlled)
+    write_report(out / "report.md", traces, pole_reports(args.control_period), found["scheme 1"], args.duration,
+                 args.control_period, written)
+    print(f"wrote {len(written)} figures and report.md to {out}")
+    return 0
