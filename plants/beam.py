@@ -83,48 +83,127 @@ class Beam:
         return replace(self, plane=plane)
 
 
-def smoothstep5(s: float) -> tuple[float, float, float]:
-    """Quintic ramp 0 -> 1 on s in [0, 1] and its first two derivatives (C2 at both ends)."""
-    if s <= 0.0:
-        return 0.0, 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0, 0.0
-    return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3)
+SPIN_PROFILES = ("quintic", "cycloidal", "table")  # shapes of a spin-up; ramp_time 0 is constant spin
+
+
+class FloatMath:
+    """The operations a spin profile is written with, on floats; Exudyn passes its symbolic
+    (C++-evaluated) counterparts, so every plant drives the hub by the same formulas."""
+
+    min, max, sin, cos = staticmethod(min), staticmethod(max), staticmethod(math.sin), staticmethod(math.cos)
 
 
 @dataclass(frozen=True)
 class Spin:
-    """Hub rotation about the fixed axis: constant ``omega`` [rad/s], or a quintic spin-up
-    from rest to ``omega`` over ``ramp_time`` seconds (theta, Omega and alpha continuous)."""
+    """Hub rotation about the fixed axis: constant ``omega`` [rad/s], or a spin-up to ``omega``
+    over ``ramp_time`` seconds, then constant. Profiles, with s = t / ramp_time in [0, 1]:
+
+    * ``quintic``: Omega = omega (10 s^3 - 15 s^4 + 6 s^5), from rest, C2 at both ends;
+    * ``cycloidal``: Omega = omega (s - sin(2 pi s) / (2 pi)), i.e. (Omega_s/T)(t - (T/2pi) sin(2 pi t/T)),
+      from rest, the classic spin-up benchmarks' profile (C1: the angular acceleration is continuous);
+    * ``table``: Omega piecewise linear through ``table``'s points (s_i, Omega_i / omega), s from 0 to 1
+      and the last rate 1 (it may start spinning: Omega(0) = omega * table[0][1]).
+
+    ``angle``, ``rate`` take an ``ops`` namespace (min, max, sin, cos) so that the same expressions
+    serve as symbolic user functions."""
 
     omega: float
     ramp_time: float = 0.0
+    profile: str = "quintic"
+    table: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.omega) and self.omega >= 0):
             raise InputError(f"spin rate must be a finite number >= 0 rad/s, got {self.omega!r}")
         if not (math.isfinite(self.ramp_time) and self.ramp_time >= 0):
             raise InputError(f"spin-up ramp time must be a finite number >= 0 s, got {self.ramp_time!r}")
+        if self.profile not in SPIN_PROFILES:
+            raise InputError(f"spin profile must be one of {', '.join(SPIN_PROFILES)}, got {self.profile!r}")
+        if self.profile == "table":
+            check_spin_table(self.table)
+        elif self.table:
+            raise InputError(f"a spin table needs profile 'table', got profile {self.profile!r}")
 
     @property
     def constant(self) -> bool:
         return self.ramp_time == 0.0
 
-    def rate(self, t: float) -> float:
+    def _s(self, t, ops):
+        return ops.min(ops.max(t / self.ramp_time, 0.0), 1.0)
+
+    def rate(self, t, ops=FloatMath) -> float:
         """Omega(t) [rad/s]."""
-        return self.omega if self.constant else self.omega * smoothstep5(t / self.ramp_time)[0]
+        if self.constant:
+            return self.omega
+        s = self._s(t, ops)
+        if self.profile == "quintic":
+            return self.omega * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        if self.profile == "cycloidal":
+            return self.omega * (s - ops.sin(2 * math.pi * s) / (2 * math.pi))
+        rate = self.table[0][1]
+        for _, slope, c in self._pieces(ops, s):
+            rate = rate + slope * c
+        return self.omega * rate
 
     def acceleration(self, t: float) -> float:
-        """dOmega/dt [rad/s^2]."""
-        return 0.0 if self.constant else self.omega * smoothstep5(t / self.ramp_time)[1] / self.ramp_time
+        """dOmega/dt [rad/s^2] (one-sided at a table's corners: the value on the segment t opens)."""
+        if self.constant or not 0.0 <= t < self.ramp_time:
+            return 0.0
+        s = t / self.ramp_time
+        if self.profile == "quintic":
+            shape = 30 * s**2 - 60 * s**3 + 30 * s**4
+        elif self.profile == "cycloidal":
+            shape = 1.0 - math.cos(2 * math.pi * s)
+        else:
+            (s0, r0), (s1, r1) = next((a, b) for a, b in zip(self.table, self.table[1:]) if a[0] <= s < b[0])
+            shape = (r1 - r0) / (s1 - s0)
+        return self.omega * shape / self.ramp_time
 
-    def angle(self, t: float) -> float:
-        """theta(t) [rad] with theta(0) = 0; while ramping, the integral of the quintic rate."""
+    def angle(self, t, ops=FloatMath) -> float:
+        """theta(t) [rad] with theta(0) = 0: the integral of rate()."""
         if self.constant:
             return self.omega * t
-        s = min(max(t / self.ramp_time, 0.0), 1.0)
-        ramped = self.ramp_time * (2.5 * s**4 - 3 * s**5 + s**6)
-        return self.omega * (ramped + max(t - self.ramp_time, 0.0))
+        s = self._s(t, ops)
+        if self.profile == "quintic":
+            ramped = 2.5 * s**4 - 3 * s**5 + s**6
+        elif self.profile == "cycloidal":
+            ramped = s**2 / 2 + (ops.cos(2 * math.pi * s) - 1) / (4 * math.pi**2)
+        else:
+            ramped = self.table[0][1] * s
+            for s0, slope, c in self._pieces(ops, s):  # int_0^s c_i = c_i (s - s_i) - c_i^2 / 2
+                ramped = ramped + slope * (c * (s - s0) - 0.5 * c**2)
+        return self.omega * (self.ramp_time * ramped + ops.max(t - self.ramp_time, 0.0))
+
+    def _pieces(self, ops, s) -> list:
+        """The table's rate is r_0 + sum_i slope_i c_i with c_i = clamp(s, s_i, s_i+1) - s_i: exact
+        for a piecewise-linear rate and written with min and max only. [(s_i, slope_i, c_i)]."""
+        return [(s0, (r1 - r0) / (s1 - s0), ops.min(ops.max(s, s0), s1) - s0)
+                for (s0, r0), (s1, r1) in zip(self.table, self.table[1:])]
+
+    def rate_range(self) -> tuple[float, float]:
+        """Lowest and highest Omega along the profile [rad/s]."""
+        if self.constant:
+            return self.omega, self.omega
+        if self.profile == "table":
+            rates = [self.omega * r for _, r in self.table]
+            return min(rates), max(rates)
+        return 0.0, self.omega
+
+
+def check_spin_table(table) -> None:
+    """A normalised spin table: points (s, Omega/omega) from s = 0 to s = 1, s increasing,
+    rates >= 0, the last rate 1."""
+    points = tuple(table)
+    if len(points) < 2:
+        raise InputError(f"a spin table needs at least two points (t, Omega), got {len(points)}")
+    s = [p[0] for p in points]
+    r = [p[1] for p in points]
+    if not all(math.isfinite(v) for v in (*s, *r)):
+        raise InputError("spin table values must be finite numbers")
+    if s[0] != 0.0 or s[-1] != 1.0 or any(b <= a for a, b in zip(s, s[1:])):
+        raise InputError("spin table times must start at 0 and increase strictly")
+    if min(r) < 0 or r[-1] != 1.0:
+        raise InputError("spin table rates must be >= 0 rad/s, the last one > 0")
 
 
 def spin_from(beam: Beam, *, eta: float | None = None, rpm: float | None = None, omega: float | None = None) -> Spin:
@@ -146,13 +225,31 @@ def spin_from(beam: Beam, *, eta: float | None = None, rpm: float | None = None,
 class Layout:
     """Where the actuators, sensors and design-mesh nodes sit (positions x from the root [m]).
 
-    Defaults: the paper's 12-element design mesh, actuator at node 3 (x = L/6), tip sensor
-    (node 13)."""
+    Actuators and sensors sit at design-mesh nodes (paper numbering, node 1 at the clamp), or at
+    any positions given in ``actuator_positions`` / ``sensor_positions`` (metres; these win).
+    Defaults: the paper's 12-element design mesh, actuator at node 3 (x = L/6), tip sensor (node 13)."""
 
     length: float = 1.0
     design_elements: int = DESIGN_ELEMENTS
     actuator_nodes: tuple[int, ...] = (3,)
     sensor_nodes: tuple[int, ...] = (13,)
+    actuator_positions: tuple[float, ...] = ()
+    sensor_positions: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        require_positive("beam length", self.length)
+        if not (isinstance(self.design_elements, int) and self.design_elements >= 1):
+            raise InputError(f"design elements must be an integer >= 1, got {self.design_elements!r}")
+        last = self.design_elements + 1
+        for role in ("actuator", "sensor"):
+            nodes, positions = getattr(self, f"{role}_nodes"), getattr(self, f"{role}_positions")
+            if not positions:
+                for node in nodes:
+                    if not (isinstance(node, int) and 1 <= node <= last):
+                        raise InputError(f"{role} node {node!r} is not a design-mesh node (1..{last})")
+            for x in positions:
+                if not (math.isfinite(x) and 0.0 <= x <= self.length):
+                    raise InputError(f"{role} at x = {x!r} m lies outside the beam [0, {self.length:g}] m")
 
     def node_x(self, node: int) -> float:
         """Paper node numbering: node 1 at the clamp, node design_elements+1 at the tip."""
@@ -160,11 +257,11 @@ class Layout:
 
     @property
     def actuator_x(self) -> tuple[float, ...]:
-        return tuple(self.node_x(n) for n in self.actuator_nodes)
+        return self.actuator_positions or tuple(self.node_x(n) for n in self.actuator_nodes)
 
     @property
     def sensor_x(self) -> tuple[float, ...]:
-        return tuple(self.node_x(n) for n in self.sensor_nodes)
+        return self.sensor_positions or tuple(self.node_x(n) for n in self.sensor_nodes)
 
     @property
     def field_x(self) -> tuple[float, ...]:
