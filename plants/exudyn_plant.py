@@ -58,10 +58,12 @@ from plants.protocol import (
     NodalField,
     PlantDiverged,
     PlantSpec,
+    TipDeflection,
     TipLoad,
     check_finite,
     mode_table,
     substeps_per_period,
+    tip_force_for,
 )
 
 NAME = "exudyn"
@@ -92,9 +94,10 @@ def _settings() -> exu.SimulationSettings:
     return s
 
 
-def _require_inplane(beam: Beam) -> None:
-    if beam.plane != "inplane":
-        raise InputError(f"the exudyn plant is planar: in-plane (lead-lag) bending only, got plane {beam.plane!r}")
+def _require_constant_flapwise(spec: PlantSpec) -> None:
+    if spec.beam.plane == "flapwise" and not spec.spin.constant:
+        raise InputError("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, so it "
+                         "cannot follow a spin-up; run it on the fe or mujoco plant")
 
 
 def _node_x(beam: Beam, elements: int) -> np.ndarray:
@@ -149,28 +152,40 @@ def _skew(n: int) -> np.ndarray:
     return np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
 
 
-def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float) -> tuple[exu.SystemContainer, exu.MainSystem]:
-    """Beam clamped in the frame rotating at constant omega (centrifugal and Coriolis terms exact),
-    with a transverse tip force; the container owns the system, so keep both."""
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    nodes, _ = _add_beam(mbs, beam, elements, beta)
+def _add_rotating_beam(mbs: exu.MainSystem, beam: Beam, omega: float, elements: int, beta: float) -> tuple[list, list]:
+    """The beam clamped in the frame rotating at constant omega, inertial terms exact. In-plane:
+    the model's plane is the plane of rotation, so -Omega^2 M q acts on every co-ordinate and
+    the Coriolis term 2 Omega M J q' couples x and y. Flapwise: the model's plane holds the beam
+    and the spin axis (model y = flap), so the centrifugal term acts on the x components only (it
+    stretches and stiffens, and does not soften the flap co-ordinate) and there is no Coriolis
+    term (the flap velocity is along the spin axis); the chordwise motion is left out."""
+    nodes, cables = _add_beam(mbs, beam, elements, beta)
     if omega > 0.0:
         mass = _mass_matrix(beam, elements)
         n = mass.shape[0]
+        spun = np.eye(n) if beam.plane == "inplane" else np.diag(np.tile([1.0, 0.0], n // 2))  # co-ordinates Omega acts on
         mbs.AddObject(
             ObjectGenericODE2(
                 nodeNumbers=nodes,
                 massMatrix=np.zeros((n, n)),
-                stiffnessMatrix=-(omega**2) * mass,
-                forceVector=omega**2 * mass @ _reference(beam, elements),  # node coordinates are displacements
-                dampingMatrix=2.0 * omega * mass @ _skew(n),
+                stiffnessMatrix=-(omega**2) * mass @ spun,
+                forceVector=omega**2 * mass @ spun @ _reference(beam, elements),  # node coordinates are displacements
+                dampingMatrix=2.0 * omega * mass @ _skew(n) if beam.plane == "inplane" else np.zeros((n, n)),
             )
         )
     ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
     for c in CLAMP:
         root = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=c))
         mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, root]))
+    return nodes, cables
+
+
+def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float) -> tuple[exu.SystemContainer, exu.MainSystem]:
+    """Beam clamped in the frame rotating at constant omega (see _add_rotating_beam), with a
+    transverse tip force; the container owns the system, so keep both."""
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    nodes, _ = _add_rotating_beam(mbs, beam, omega, elements, beta)
     if tip_force:
         tip = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
         mbs.AddLoad(LoadForceVector(markerNumber=tip, loadVector=[0.0, tip_force, 0.0]))
@@ -265,7 +280,6 @@ def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS) 
     if not (isinstance(count, int) and count >= 1):
         raise InputError(f"count must be an integer >= 1, got {count!r}")
     beam = spec.beam
-    _require_inplane(beam)
     values, axial = _eigen(beam, spec.spin.omega, elements, 0.0)
     omega_n = values[axial < 0.5][:count].imag
     zeta = np.zeros_like(omega_n)
@@ -280,29 +294,17 @@ def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS) 
     return mode_table(omega_n / scale, values[axial >= 0.5][:count].imag / scale, scale, zeta)
 
 
-def _ramp_fraction(spin: Spin, t: esym.Real) -> esym.Real:
-    return esym.min(esym.max(t / spin.ramp_time, 0.0), 1.0)
+class _Symbolic:
+    """The operations Spin's profiles are written with, as Exudyn symbolic (C++-evaluated) functions."""
 
-
-def _symbolic_angle(spin: Spin, t: esym.Real) -> esym.Real:
-    """Spin.angle(t) as a symbolic (C++-evaluated) expression."""
-    if spin.constant:
-        return spin.omega * t
-    s = _ramp_fraction(spin, t)
-    return spin.omega * (spin.ramp_time * (2.5 * s**4 - 3.0 * s**5 + s**6) + esym.max(t - spin.ramp_time, 0.0))
-
-
-def _symbolic_rate(spin: Spin, t: esym.Real) -> esym.Real:
-    """Spin.rate(t) of a spin-up as a symbolic expression."""
-    s = _ramp_fraction(spin, t)
-    return spin.omega * (10.0 * s**3 - 15.0 * s**4 + 6.0 * s**5)
+    min, max, sin, cos = esym.min, esym.max, esym.sin, esym.cos
 
 
 def _actuator_function(spin: Spin, force: esym.Real):
     """Load vector user function: the force perpendicular to the undeformed beam, (-sin, cos) theta(t)."""
 
     def load(mbs, t, loadVector):
-        theta = _symbolic_angle(spin, t)
+        theta = spin.angle(t, _Symbolic)
         return [-force * esym.sin(theta), force * esym.cos(theta), 0.0]
 
     return load
@@ -332,7 +334,7 @@ class ExudynPlant:
         self.physics_step = DEFAULT_PHYSICS_STEP if physics_step is None else float(physics_step)
         self._substeps = substeps_per_period(NAME, spec.control_period, self.physics_step)
         beam = spec.beam
-        _require_inplane(beam)
+        _require_constant_flapwise(spec)
         for x in (*spec.layout.actuator_x, *spec.layout.sensor_x):
             if not 0.0 <= x <= beam.length:
                 raise InputError(f"actuator/sensor position {x:g} m is outside the beam [0, {beam.length:g}] m")
@@ -349,9 +351,25 @@ class ExudynPlant:
         self._steps = 0
 
     def _build(self) -> None:
-        spec, beam = self.spec, self.spec.beam
         sc = exu.SystemContainer()
         mbs = sc.AddSystem()
+        self._user_functions = []  # symbolic functions must outlive the system that calls them
+        if self.spec.beam.plane == "flapwise":  # rotating frame: the actuator direction is fixed in it
+            nodes, cables = _add_rotating_beam(mbs, self.spec.beam, self.spec.spin.omega, self.elements, self.beta)
+            self._add_actuators(mbs, cables, Spin(0.0))
+            hub = None
+        else:
+            nodes, cables, hub = self._add_hub_and_beam(mbs)
+            self._add_actuators(mbs, cables, self.spec.spin)
+        mbs.Assemble()
+        self._sc, self._mbs = sc, mbs
+        self._hub = None if hub is None else mbs.GetNodeODE2Index(hub)
+        first = mbs.GetNodeODE2Index(nodes[0])
+        self._beam = slice(first, first + self._q_ref.size)
+
+    def _add_hub_and_beam(self, mbs: exu.MainSystem) -> tuple[list, list, int]:
+        """In-plane: the beam in the inertial frame, clamped to the hub driven along the spin."""
+        spec, beam = self.spec, self.spec.beam
         hub = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[0.0, 0.0, 0.0]))
         hub_body = mbs.AddObject(ObjectRigidBody2D(nodeNumber=hub, mass=beam.rho_A * beam.length, inertia=beam.rho_A * beam.length**3 / 3))
         nodes, cables = _add_beam(mbs, beam, self.elements, self.beta)
@@ -360,16 +378,15 @@ class ExudynPlant:
             centre = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=c))
             mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, centre]))
         hub_angle = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=2))
-        self._user_functions = []  # symbolic functions must outlive the system that calls them
         if spec.spin.constant:
             mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offset=spec.spin.omega, velocityLevel=True))
         else:
 
             def angle(mbs, t, itemNumber, lOffset):
-                return _symbolic_angle(spec.spin, t)
+                return spec.spin.angle(t, _Symbolic)
 
             def rate(mbs, t, itemNumber, lOffset):
-                return _symbolic_rate(spec.spin, t)
+                return spec.spin.rate(t, _Symbolic)
 
             drive = [
                 CreateSymbolicUserFunction(mbs, f, name, itemTypeName="ObjectConnectorCoordinate")
@@ -388,28 +405,30 @@ class ExudynPlant:
                 constrainedAxes=[1, 1, 0, 0, 0, 1],  # position and slope direction; the root stretch stays free
             )
         )
-        self._forces = []  # named symbolic values: set once per control period, read by C++
-        le = beam.length / self.elements
-        for i, x in enumerate(spec.layout.actuator_x):
+        return nodes, cables, hub
+
+    def _add_actuators(self, mbs: exu.MainSystem, cables: list, frame_spin: Spin) -> None:
+        """Point forces perpendicular to the undeformed beam, whose frame turns by frame_spin's
+        angle; each force a named symbolic value, set once per control period and read by C++."""
+        self._forces = []
+        le = self.spec.beam.length / self.elements
+        for i, x in enumerate(self.spec.layout.actuator_x):
             e = min(int(x / le), self.elements - 1)
             marker = mbs.AddMarker(MarkerBodyPosition(bodyNumber=cables[e], localPosition=[x - e * le, 0.0, 0.0]))
             force = esym.Real(f"force{i}", 0.0)
             load = mbs.AddLoad(LoadForceVector(markerNumber=marker, loadVector=[0.0, 0.0, 0.0]))
             self._user_functions.append(
-                CreateSymbolicUserFunction(mbs, _actuator_function(spec.spin, force), "loadVectorUserFunction", load)
+                CreateSymbolicUserFunction(mbs, _actuator_function(frame_spin, force), "loadVectorUserFunction", load)
             )
             mbs.SetLoadParameter(load, "loadVectorUserFunction", self._user_functions[-1])
             self._forces.append(force)
-        mbs.Assemble()
-        self._sc, self._mbs = sc, mbs
-        self._hub = mbs.GetNodeODE2Index(hub)
-        first = mbs.GetNodeODE2Index(nodes[0])
-        self._beam = slice(first, first + self._q_ref.size)
 
     def _initial_state(self, initial: InitialCondition) -> tuple[np.ndarray, np.ndarray]:
         """Absolute ANCF coordinates and their rates in the rotating frame at t = 0."""
         beam, omega0 = self.spec.beam, self.spec.spin.rate(0.0)
         tip_force = float(initial.force) if isinstance(initial, TipLoad) else 0.0
+        if isinstance(initial, TipDeflection):  # y of the tip node in its own (geometrically exact) static solution
+            tip_force = tip_force_for(lambda f: _static_state(beam, omega0, self.elements, f)[-3], initial.deflection, NAME)
         q = np.array(_static_state(beam, omega0, self.elements, tip_force))
         rates = np.zeros_like(q)
         if isinstance(initial, ModalDisplacement):
@@ -427,7 +446,7 @@ class ExudynPlant:
             mass = _mass_matrix(beam, self.elements)
             load = initial.impulse * _transverse_load_vector(beam, self.elements, initial.x)
             rates[free] = np.linalg.solve(mass[np.ix_(free, free)], load[free])
-        elif not isinstance(initial, TipLoad):
+        elif not isinstance(initial, (TipLoad, TipDeflection)):
             raise InputError(f"unknown initial condition {initial!r}")
         return q, rates
 
@@ -440,8 +459,11 @@ class ExudynPlant:
         sd = self._mbs.systemData
         q, v = np.zeros(sd.ODE2Size()), np.zeros(sd.ODE2Size())
         q[self._beam] = q_rot - self._q_ref  # theta(0) = 0: the frames coincide
-        v[self._beam] = rates_rot + omega0 * _skew(q_rot.size) @ q_rot  # plus the rigid rotation
-        v[self._hub + 2] = omega0
+        if self._hub is None:  # the model is the rotating frame
+            v[self._beam] = rates_rot
+        else:
+            v[self._beam] = rates_rot + omega0 * _skew(q_rot.size) @ q_rot  # plus the rigid rotation
+            v[self._hub + 2] = omega0
         sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
         for force in self._forces:
@@ -493,7 +515,7 @@ class ExudynPlant:
         """Nodal (w, w') pairs, interleaved, in the rotating (hub) frame; with their rates if asked."""
         sd = self._mbs.systemData
         q = sd.GetODE2Coordinates()
-        theta = q[self._hub + 2]
+        theta = 0.0 if self._hub is None else q[self._hub + 2]
         c, s = math.cos(theta), math.sin(theta)
         r = self._q_ref + q[self._beam]  # alternate position and slope vectors
         value = -s * r[0::2] + c * r[1::2]
@@ -501,7 +523,8 @@ class ExudynPlant:
             return value, None
         v = sd.GetODE2Coordinates_t()
         dr = v[self._beam]
-        return value, -s * dr[0::2] + c * dr[1::2] - v[self._hub + 2] * (c * r[0::2] + s * r[1::2])
+        theta_rate = 0.0 if self._hub is None else v[self._hub + 2]
+        return value, -s * dr[0::2] + c * dr[1::2] - theta_rate * (c * r[0::2] + s * r[1::2])
 
     def nodal_field(self) -> NodalField:
         """w, w' and their rates at the design nodes (rotating frame), Hermite-interpolated from the

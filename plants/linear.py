@@ -14,8 +14,10 @@ from plants.protocol import (
     ModalDisplacement,
     NodalField,
     PlantSpec,
+    TipDeflection,
     TipLoad,
     check_finite,
+    tip_force_for,
 )
 
 
@@ -62,6 +64,9 @@ class LinearPlant:
             return self._load(initial.x) * initial.impulse
         if isinstance(initial, ModalDisplacement):
             return self._from_field(np.asarray(initial.shape, float))
+        if isinstance(initial, TipDeflection):  # the tip load that gives it, by the plant's own static solution
+            force = tip_force_for(lambda f: self.tip_deflection(self.initial_state(TipLoad(f))), initial.deflection, self.name)
+            return self.initial_state(TipLoad(force))
         raise TypeError(f"unknown initial condition {initial!r}")
 
     def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
@@ -75,6 +80,10 @@ class LinearPlant:
         y = self.C @ self.state
         check_finite(self.name, self.time, y, self.spec.divergence_bound)
         return y, {"time": self.time}
+
+    def tip_deflection(self, state: np.ndarray) -> float:
+        """Transverse deflection of the tip (the last design node) in ``state`` [m]."""
+        return float(self.field[self.field.shape[0] // 4 - 1] @ state)
 
     @property
     def time(self) -> float:

@@ -47,10 +47,12 @@ from plants.protocol import (
     NodalField,
     PlantDiverged,
     PlantSpec,
+    TipDeflection,
     TipLoad,
     check_finite,
     mode_table,
     substeps_per_period,
+    tip_force_for,
 )
 
 DEFAULT_SEGMENTS = 24  # modes 1-4 within +0.34 % of the FE model at eta = 0 and 3 (convergence study)
@@ -339,6 +341,11 @@ class MuJoCoPlant:
         zero = np.zeros(m.nv - 1)
         if isinstance(initial, TipLoad):
             qpos, qvel = self._static_deflection(initial.force, omega0), zero
+        elif isinstance(initial, TipDeflection):  # the tip force from the chain's own static balance
+            tip = self.chain.levers(np.array([self.chain.length]))[0]
+            force = tip_force_for(lambda f: float(tip @ np.sin(np.cumsum(self._static_deflection(f, omega0)))),
+                                  initial.deflection, self.name)
+            qpos, qvel = self._static_deflection(force, omega0), zero
         elif isinstance(initial, ModalDisplacement):
             qpos, qvel = self._joint_angles(initial.shape), zero
         elif isinstance(initial, Impulse):

@@ -24,7 +24,7 @@ from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
 
 DEFAULT_CONTROL_PERIOD = 5e-5  # 20 kHz: Nyquist above every controlled mode at eta = 3
 DEFAULT_TIP_LOAD = 10.0  # N; static tip load released at t = 0 (the paper's kind of start)
-DIVERGENCE_BOUND = 0.5  # m of tip deflection (half the default beam length): surely not linear any more
+DIVERGENCE_BOUND = 0.5  # of the beam length, as a deflection: surely not linear any more
 
 
 class PlantDiverged(RuntimeError):
@@ -46,9 +46,11 @@ class PlantSpec:
     control_period: float = DEFAULT_CONTROL_PERIOD
     damping_ratio: float = 0.0  # material damping; modal ratio (FE), matched on mode 1 elsewhere
     layout: Layout = field(default_factory=Layout)
-    divergence_bound: float = DIVERGENCE_BOUND
+    divergence_bound: float | None = None  # m; None: DIVERGENCE_BOUND times the beam length
 
     def __post_init__(self) -> None:
+        if self.divergence_bound is None:
+            object.__setattr__(self, "divergence_bound", DIVERGENCE_BOUND * self.beam.length)
         if not (math.isfinite(self.control_period) and self.control_period > 0):
             raise InputError(f"control period must be a finite number > 0 s, got {self.control_period!r}")
         if not (math.isfinite(self.damping_ratio) and 0 <= self.damping_ratio < 1):
@@ -61,6 +63,16 @@ class TipLoad:
     centrifugally stretched steady state). Each plant solves its own static problem."""
 
     force: float = DEFAULT_TIP_LOAD
+
+
+@dataclass(frozen=True)
+class TipDeflection:
+    """Static deflection with the tip displaced ``deflection`` [m] transversely (rotating frame),
+    held by a transverse tip force and released at t = 0. Each plant finds the force from its own
+    static problem (linear or geometrically exact), so every plant starts from the same tip
+    deflection and large ones show how the plants differ."""
+
+    deflection: float
 
 
 @dataclass(frozen=True)
@@ -81,7 +93,25 @@ class Impulse:
     impulse: float = 0.01
 
 
-InitialCondition = TipLoad | ModalDisplacement | Impulse
+InitialCondition = TipLoad | TipDeflection | ModalDisplacement | Impulse
+TIP_FORCE_TOLERANCE = 1e-10  # relative tip-deflection error at which tip_force_for stops
+
+
+def tip_force_for(deflection_under, target: float, plant: str) -> float:
+    """The transverse tip force whose static tip deflection, ``deflection_under(force)`` from the
+    plant's own static solution, is ``target`` [m]: secant iteration from the linear estimate."""
+    if target == 0.0:
+        return 0.0
+    f0, f1 = 0.0, 1.0  # N; a secant step from these is the linear estimate
+    y0, y1 = deflection_under(f0), deflection_under(f1)
+    for _ in range(40):
+        if y1 == y0:
+            break
+        f0, f1 = f1, f1 + (target - y1) * (f1 - f0) / (y1 - y0)
+        y0, y1 = y1, deflection_under(f1)
+        if abs(y1 - target) <= TIP_FORCE_TOLERANCE * abs(target):
+            return f1
+    raise PlantDiverged(plant, 0.0, f"no static tip force found for a tip deflection of {target:g} m (reached {y1:g} m)")
 
 
 @dataclass
