@@ -115,9 +115,10 @@ def participation(model: ModalModel, controlled: int, positions: tuple[float, ..
     return (np.abs(at) / peak).T
 
 
-def check_locations(model: ModalModel, controlled: int, layout: Layout) -> None:
+def check_locations(model: ModalModel, controlled: int, layout: Layout, roles: tuple[str, ...] = ("actuator", "sensor")) -> None:
     """Refuse an actuator/sensor set that leaves a controlled mode uncontrollable/unobservable."""
-    for role, positions in (("actuator", layout.actuator_x), ("sensor", layout.sensor_x)):
+    for role in roles:
+        positions = layout.actuator_x if role == "actuator" else layout.sensor_x
         if not positions:
             raise InputError(f"at least one {role} is needed")
         if min(positions) <= 0.0:

@@ -39,18 +39,18 @@ class DigitalController:
         self.control_period = float(control_period)
         self.delay_samples = int(delay_samples)
         self.saturation = None if saturation is None else np.asarray(saturation, float)
-        self.K = design.controller_gain
-        self.C = design.C_s
-        self.Ad, self.Bd = zoh(design.A_s, design.B_s, self.control_period)
+        Ad, Bd = zoh(design.A_s, design.B_s, self.control_period)
         if np.any(design.observer_gain):
-            self.Ld = placement_gain(self.Ad, self.C, np.exp(design.observer_poles * self.control_period))
+            Ld = placement_gain(Ad, design.C_s, np.exp(design.observer_poles * self.control_period))
         else:  # scheme "off": the estimate stays at zero
-            self.Ld = np.zeros_like(design.observer_gain)
-        # step() does two small products on preallocated buffers: command = -G_c xhat_k, then
-        # xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k]; two buffers alternate.
-        n, n_act = design.A_s.shape[0], self.K.shape[0]
-        self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
-        self._negK = -self.K
+            Ld = np.zeros_like(design.observer_gain)
+        self._set_gains(Ad, Bd, Ld, design.C_s, design.controller_gain)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        """step() does two small products on preallocated buffers: command = -G_c xhat_k, then
+        xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k]; two buffers alternate."""
+        n, n_act = self.Ad.shape[0], self.K.shape[0]
         self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
         self._x = [b[:n] for b in self._buffers]
         self._f = [b[n : n + n_act] for b in self._buffers]
@@ -58,6 +58,16 @@ class DigitalController:
         self._command = np.zeros(n_act)
         self._pending = np.zeros((self.delay_samples, n_act))
         self.reset()
+
+    def _set_gains(self, Ad: np.ndarray, Bd: np.ndarray, Ld: np.ndarray, C: np.ndarray, K: np.ndarray) -> None:
+        """The discrete observer (Ad, Bd, Ld, C_s) and the gain G_c; the step matrices are
+        rewritten in place once they exist (a scheduled controller retunes between steps)."""
+        self.Ad, self.Bd, self.Ld, self.C, self.K = Ad, Bd, Ld, C, K
+        update = np.hstack([Ad - Ld @ C, Bd, Ld])
+        if hasattr(self, "_update"):
+            self._update[:], self._negK[:] = update, -K
+        else:
+            self._update, self._negK = update, -K
 
     @property
     def estimate(self) -> np.ndarray:
