@@ -166,7 +166,7 @@ rho_a_factor = { uniform = [0.95, 1.05] }
     ("[simulate.grid]\nspeed = [1]", "unknown axis 'speed'; allowed: plant, scheme"),
     ("[simulate.grid]\neta = [-1]", "[simulate.grid] eta = -1.0: eta must be >= 0, got -1.0"),
     ("[simulate.grid]\neta = ['fast']", "[simulate.grid] eta: 'fast' is not a finite number"),
-    ("[simulate.grid]\nscheme = ['magic']", "scheme must be one of rotating, nonrotating, published, off, got 'magic'"),
+    ("[simulate.grid]\nscheme = ['magic']", "scheme must be one of rotating, nonrotating, published, off, scheduled, got 'magic'"),
     ("[simulate.grid]\ndelay_samples = [2]", "delay samples must be 0 or 1, got 2"),
     ("[stability.grid]\nplant = ['exudyn']", "the stability method needs a linear plant (fe, modal), got plant 'exudyn'"),
     ("[stability.grid]\ndelay_samples = [1]", "delay_samples 1 needs loop = \"sampled\""),

@@ -47,3 +47,16 @@ def check_elements(value: int) -> int:
 
 def is_default_beam(beam: Beam) -> bool:
     return beam == Beam()
+
+
+def add_study_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", nargs="?", metavar="STUDY.toml",
+                        help="study file (examples in studies/): beam, spin, layout, design, plants; options override "
+                             "its single values (default: the paper's beam and controller)")
+
+
+def study_from_args(args: argparse.Namespace):
+    """The study named on the command line, validated; the default study without one."""
+    from harness.study.schema import Study, load_study
+
+    return load_study(args.study) if args.study else Study()

@@ -6,42 +6,44 @@ import argparse
 import json
 import sys
 
-from harness.closed_loop.scenario import SCHEMES, Scenario
+from harness.cli.options import add_study_argument, study_from_args
+from harness.closed_loop.scenario import ALL_SCHEMES, Scenario
+from plants.beam import SPIN_PROFILES, InputError
 from plants.protocol import DEFAULT_TIP_LOAD
 from plants.registry import PLANTS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_study_argument(parser)
     d = Scenario()  # the defaults are the scenario's own
-    parser.add_argument("--plant", default=d.plant, help=f"{' | '.join(PLANTS)} (default {d.plant})")
-    parser.add_argument("--scheme", default=d.scheme, help=f"{' | '.join(SCHEMES)} (default {d.scheme})")
-    parser.add_argument("--damping", type=float, default=d.damping, help=f"plant material damping ratio (default {d.damping:g})")
-    parser.add_argument("--duration", type=float, default=d.duration, help=f"simulated seconds (default {d.duration:g})")
-    parser.add_argument("--initial", default=d.initial,
-                        help=f"tip-load[:FORCE_N] | mode:K | impulse:NODE (default {d.initial}, {DEFAULT_TIP_LOAD:g} N)")
-    parser.add_argument("--eta", type=float, default=d.eta, help=f"spin eta (default {d.eta:g})")
-    parser.add_argument("--spin-up", type=float, default=d.spin_up,
-                        help=f"quintic spin-up from rest over this many seconds (default {d.spin_up:g})")
-    parser.add_argument("--control-rate", type=float, default=1.0 / d.control_period,
+    parser.add_argument("--plant", help=f"{' | '.join(PLANTS)} (default {d.plant})")
+    parser.add_argument("--scheme", help=f"{' | '.join(ALL_SCHEMES)} (default {d.scheme})")
+    parser.add_argument("--damping", type=float, help=f"plant material damping ratio (default {d.damping:g})")
+    parser.add_argument("--duration", type=float, help=f"simulated seconds (default {d.duration:g})")
+    parser.add_argument("--initial", help=f"tip-load[:FORCE_N] | tip-deflection:D[L] | mode:K | impulse:NODE | rest "
+                                          f"(default {d.initial}, {DEFAULT_TIP_LOAD:g} N)")
+    parser.add_argument("--eta", type=float, help=f"spin eta, the final one of a spin-up (default {d.eta:g})")
+    parser.add_argument("--spin-up", type=float, help=f"spin-up from rest over this many seconds (default {d.spin_up:g})")
+    parser.add_argument("--spin-profile", help=f"shape of the spin-up: {' | '.join(SPIN_PROFILES)} (default {d.spin_profile})")
+    parser.add_argument("--control-rate", type=float,
                         help=f"controller sampling rate [Hz] (default {1.0 / d.control_period:g})")
-    parser.add_argument("--physics-step", type=float, default=d.physics_step,
+    parser.add_argument("--physics-step", type=float,
                         help="integration step [s] of the exudyn or mujoco plant (default: the plant's)")
-    parser.add_argument("--delay", type=int, default=d.delay_samples,
-                        help=f"computation delay in samples, 0 or 1 (default {d.delay_samples})")
-    parser.add_argument("--saturation", type=float, default=d.saturation, help="actuator force limit [N] (default none)")
+    parser.add_argument("--delay", type=int, help=f"computation delay in samples, 0 or 1 (default {d.delay_samples})")
+    parser.add_argument("--saturation", type=float, help="actuator force limit [N] (default none)")
     parser.add_argument("--out", default="logs/run", help="output folder (default logs/run)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    from plants.beam import InputError
-
-    if not args.control_rate > 0:
+    """The study's scenario (the paper's without one), with the given options overriding it."""
+    if args.control_rate is not None and not args.control_rate > 0:
         raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate!r}")
-    return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
-                    eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate,
-                    physics_step=args.physics_step, delay_samples=args.delay,
-                    saturation=args.saturation)
+    return study_from_args(args).scenario(
+        plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
+        eta=args.eta, spin_up=args.spin_up, spin_profile=args.spin_profile,
+        control_period=None if args.control_rate is None else 1.0 / args.control_rate,
+        physics_step=args.physics_step, delay_samples=args.delay, saturation=args.saturation)
 
 
 def run(args: argparse.Namespace) -> int:

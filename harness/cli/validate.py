@@ -1,37 +1,54 @@
-"""`python -m harness validate`: the main job.
+"""`python -m harness validate [STUDY.toml]`: the main job.
 
-Every available plant x schemes rotating, nonrotating, published, off x damping 0 and 2 %, on the
-paper's beam at eta = 3, then agreement checks of each plant against the full-order FE plant."""
+Every available plant x scheme x damping of the study (default: the paper's beam at eta = 3,
+schemes rotating, nonrotating, published, off, damping 0 and 2 %), then agreement checks of each
+plant against the full-order FE plant, and the study's own comparisons: a spin-up study's
+schemes during and after the ramp, a study with several starts (amplitudes) or saturations its
+plants' departure from the FE plant."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
+from harness.cli.options import add_study_argument, study_from_args
 from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, validation
 from plants.registry import PLANTS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_DURATION} s runs instead of {DURATION} s (CI)")
+    add_study_argument(parser)
+    parser.add_argument("--quick", action="store_true",
+                        help=f"short runs (CI): the study's validate.quick_duration, default {QUICK_DURATION} s")
+    parser.add_argument("--duration", type=float, help=f"simulated seconds per run (default: the study's, else {DURATION} s)")
     parser.add_argument("--out", default="logs/validate", help="output folder (default logs/validate)")
-    parser.add_argument("--plants", nargs="+", default=list(DEFAULT_PLANTS), help=f"plants to run (default {' '.join(DEFAULT_PLANTS)})")
+    parser.add_argument("--plants", nargs="+", help=f"plants to run (default: the study's, else {' '.join(DEFAULT_PLANTS)})")
     parser.add_argument("--strict", action="store_true", help="exit 1 if any agreement check fails")
 
 
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import output_dir, write_json
+    from harness.study.schema import refuse_plant
+    from harness.study.sections import setting, study_sections
     from harness.validation.report import agreement_table, write_report
     from plants.beam import InputError
 
-    unknown = [p for p in args.plants if p not in PLANTS]
+    study = study_from_args(args)
+    plants = args.plants or list(study.plant_names())
+    unknown = [p for p in plants if p not in PLANTS]
     if unknown:
         raise InputError(f"--plants takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
+    for plant in plants:
+        refuse_plant(plant, study.scenario(plant=plant))
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"--duration must be > 0 s, got {args.duration!r}")
+    duration = args.duration or ((study.validate.quick_duration or QUICK_DURATION) if args.quick else (study.duration or DURATION))
     out = output_dir(args.out)
-    duration = QUICK_DURATION if args.quick else DURATION
-    payload, results = validation(args.plants, duration, out, progress=sys.stderr)
+    payload, results = validation(plants, duration, out, progress=sys.stderr, study=study)
+    sections, extra = study_sections(study, plants, duration, out, results, progress=sys.stderr)
+    payload |= extra
     write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results)
+    report = write_report(out, payload, results, setting=setting(study), sections=sections)
     print(agreement_table(payload["agreement"]))
     for name, reason in payload["unavailable"].items():
         print(f"{name}: {reason}")

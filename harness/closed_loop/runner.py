@@ -14,9 +14,10 @@ import numpy as np
 from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
 from controllers.analysis import energy_parameters, sampled_abscissa, transition_poles
+from controllers.scheduling import SCHEDULED, Schedule, controller_for, schedule
 from harness.closed_loop.projection import ModalProjector
 from harness.closed_loop.scenario import Scenario
-from plants.beam import Beam, Spin
+from plants.beam import Beam, Layout, Spin
 from plants.protocol import Plant, PlantDiverged
 from plants.registry import make_plant
 
@@ -83,14 +84,23 @@ class RunResult:
 
 
 @functools.lru_cache(maxsize=64)
-def _design(scheme: str, beam: Beam, spin: Spin, period: float) -> Design:
-    return design_controller(scheme, beam=beam, spin=spin, control_period=period)
+def _design(scheme: str, beam: Beam, spin: Spin, period: float, layout: Layout, options: tuple,
+            points: int | None = None) -> Design | Schedule:
+    if scheme == SCHEDULED:
+        return schedule(beam, spin, layout=layout, control_period=period, **dict(options), **({"points": points} if points else {}))
+    return design_controller(scheme, beam=beam, spin=spin, layout=layout, control_period=period, **dict(options))
 
 
-def design_for(scenario: Scenario, scheme: str | None = None) -> Design:
-    """The scheme's design on the nominal beam at the scenario's spin, made once per process
-    (designs are read-only: runs, validation and sweep workers share them)."""
-    return _design(scheme or scenario.scheme, scenario.design_beam(), scenario.design_spin(), scenario.control_period)
+def design_for(scenario: Scenario, scheme: str | None = None) -> Design | Schedule:
+    """The scheme's design on the nominal beam at the scenario's spin (the scheduled scheme's
+    designs along its spin profile), made once per process (designs are read-only: runs,
+    validation and sweep workers share them)."""
+    scheme = scheme or scenario.scheme
+    if scheme == SCHEDULED:
+        return _design(scheme, scenario.design_beam(), scenario.nominal_spin(), scenario.control_period, scenario.layout(),
+                       scenario.design_options(), scenario.schedule_points)
+    return _design(scheme, scenario.design_beam(), scenario.design_spin(), scenario.control_period, scenario.layout(),
+                   scenario.design_options())
 
 
 def energy_basis(scenario: Scenario) -> Design:
@@ -118,12 +128,9 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     if plant is None:
         plant = make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options())
     design = design or design_for(scenario)
-    controller = DigitalController(design, control_period=scenario.control_period, delay_samples=scenario.delay_samples,
-                                   saturation=scenario.saturation)
+    controller = controller_for(design, scenario.control_period, scenario.delay_samples, scenario.saturation)
     energy_design = energy_design or (design if scenario.scheme in ("rotating", "published") else energy_basis(scenario))
     energy_projector = ModalProjector.for_model(energy_design.model)
-    own = ModalProjector.for_model(design.model)
-    s_idx = design.model.indices(range(design.controlled))
 
     n = scenario.steps
     n_nodes = len(plant.spec.layout.field_x)
@@ -167,7 +174,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     fields = fields[:kept]
     modal = energy_projector.modal_state(*fields.transpose(1, 0, 2))
     controlled, residual = energy_parameters(energy_design.model, modal, energy_design.controlled)
-    true_own = own.modal_state(*fields.transpose(1, 0, 2))[:, s_idx]
+    true_own = _own_modal_state(design, times[:kept], fields)
     return RunResult(
         scenario=scenario,
         time=times[:kept],
@@ -186,3 +193,15 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         physics_step=plant.physics_step,
         spectral_abscissa=abscissa,
     )
+
+
+def _own_modal_state(design: Design | Schedule, times: np.ndarray, fields: np.ndarray) -> np.ndarray:
+    """The plant's controlled-mode state in the design's own modal co-ordinates (a schedule's
+    interpolated between its grid designs at the commanded spin rate, as its observer is)."""
+    designs, weights = (design.designs, design.weights(np.array([design.spin.rate(t) for t in times]))) \
+        if isinstance(design, Schedule) else ((design,), np.ones((len(times), 1)))
+    state = 0.0
+    for d, w in zip(designs, weights.T):
+        projected = ModalProjector.for_model(d.model).modal_state(*fields.transpose(1, 0, 2))
+        state = state + w[:, None] * projected[:, d.model.indices(range(d.controlled))]
+    return state

@@ -9,9 +9,14 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from controllers.design import PLANT_MODES, SCHEMES
-from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
-from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec, TipLoad
+from controllers.scheduling import SCHEDULED
+from harness.study.schema import parse_setup
+from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
+from plants.protocol import (DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec,
+                             TipDeflection, TipLoad)
 from plants.registry import PLANTS
+
+ALL_SCHEMES = (*SCHEMES, SCHEDULED)
 
 
 
@@ -21,9 +26,9 @@ class Scenario:
     scheme: str = "rotating"
     damping: float = 0.02  # plant material damping ratio
     duration: float = 0.5  # s
-    initial: str = "tip-load"  # tip-load[:F] | mode:K | impulse:NODE
+    initial: str = "tip-load"  # tip-load[:F] | tip-deflection:D[L] | mode:K | impulse:NODE | rest
     eta: float = DEFAULT_ETA
-    spin_up: float = 0.0  # s of quintic spin-up from rest (0: constant spin)
+    spin_up: float = 0.0  # s of spin-up (0: constant spin), shaped by spin_profile
     control_period: float = DEFAULT_CONTROL_PERIOD
     physics_step: float | None = None  # Exudyn and MuJoCo only; None: the plant's default
     delay_samples: int = 0
@@ -35,12 +40,14 @@ class Scenario:
     actuator_gain: float = 1.0
     sensor_gain: float = 1.0
     seed: int = 0
+    spin_profile: str = "quintic"  # quintic | cycloidal | table (the table in the setup)
+    setup: str = ""  # a study's beam, layout, design and discretisation as JSON ("": the paper's)
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
             raise InputError(f"plant must be one of {', '.join(PLANTS)}, got {self.plant!r}")
-        if self.scheme not in SCHEMES:
-            raise InputError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
+        if self.scheme not in ALL_SCHEMES:
+            raise InputError(f"scheme must be one of {', '.join(ALL_SCHEMES)}, got {self.scheme!r}")
         _check(self.damping >= 0 and self.damping < 1, "damping", self.damping, "in [0, 1)")
         _check(self.duration > 0, "duration", self.duration, "> 0 s")
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
@@ -56,6 +63,9 @@ class Scenario:
         for name in ("ei_factor", "rho_a_factor", "actuator_gain", "sensor_gain"):
             _check(getattr(self, name) > 0, name.replace("_", " "), getattr(self, name), "> 0")
         _check(self.spin_error > -1, "spin error", self.spin_error, "> -1")
+        if self.spin_profile not in SPIN_PROFILES:
+            raise InputError(f"spin profile must be one of {', '.join(SPIN_PROFILES)}, got {self.spin_profile!r}")
+        self.nominal_spin()  # a table profile needs its table
         self.initial_condition()  # parse now: bad input fails before any work
 
     @property
@@ -63,24 +73,52 @@ class Scenario:
         return max(1, round(self.duration / self.control_period))
 
     def design_beam(self) -> Beam:
-        return Beam()
+        return _beam(self.setup)
+
+    def layout(self) -> Layout:
+        return _layout(self.setup)
+
+    def design_options(self) -> tuple:
+        """design_controller's keyword arguments from the setup, as sorted (key, value) pairs."""
+        return tuple(sorted(parse_setup(self.setup).design.options().items()))
+
+    @property
+    def schedule_points(self) -> int | None:
+        return parse_setup(self.setup).design.schedule_points
 
     def design_spin(self) -> Spin:
+        """The spin the designs are made for: the final rate, constant."""
         return Spin(self.eta * self.design_beam().frequency_scale)
+
+    def nominal_spin(self) -> Spin:
+        """The commanded spin profile (the scheduled scheme follows it)."""
+        omega = self.design_spin().omega
+        if self.spin_up == 0:
+            return Spin(omega)
+        table = parse_setup(self.setup).spin_table if self.spin_profile == "table" else ()
+        return Spin(omega, ramp_time=self.spin_up, profile=self.spin_profile, table=table)
 
     def plant_spec(self) -> PlantSpec:
         nominal = self.design_beam()
         beam = replace(nominal, bending_stiffness=nominal.EI * self.ei_factor, mass_per_length=nominal.rho_A * self.rho_a_factor,
                        axial_stiffness=nominal.EA * self.ei_factor)
-        spin = Spin(self.design_spin().omega * (1 + self.spin_error), ramp_time=self.spin_up)
-        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping, layout=Layout())
+        spin = replace(self.nominal_spin(), omega=self.design_spin().omega * (1 + self.spin_error))
+        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping, layout=self.layout())
 
     def initial_condition(self) -> InitialCondition:
         kind, _, value = self.initial.partition(":")
-        layout = Layout()
+        layout = self.layout()
+        length = layout.length
         try:
+            if kind == "rest" and not value:
+                return TipLoad(0.0)
             if kind == "tip-load":
                 return TipLoad(float(value) if value else DEFAULT_TIP_LOAD)
+            if kind == "tip-deflection":
+                deflection = float(value[:-1]) * length if value.endswith("L") else float(value)
+                if not (math.isfinite(deflection) and abs(deflection) <= DEFLECTION_LIMIT * length):
+                    raise ValueError
+                return TipDeflection(deflection)
             if kind == "impulse":
                 node = int(value)
                 if not 2 <= node <= layout.design_elements + 1:
@@ -88,19 +126,25 @@ class Scenario:
                 return Impulse(x=layout.node_x(node))
             if kind == "mode":
                 mode = int(value)
-                if not 1 <= mode <= PLANT_MODES:
+                if not 1 <= mode <= self._plant_modes():
                     raise ValueError
-                return ModalDisplacement(mode=mode, shape=mode_shape(self.design_beam(), self.design_spin(), mode))
+                return ModalDisplacement(mode=mode, shape=mode_shape(self.design_beam(), self.design_spin(), mode,
+                                                                     layout, self._plant_modes()))
         except ValueError:
             pass
         raise InputError(
-            f"initial condition must be tip-load[:FORCE_N], mode:K (K in 1..{PLANT_MODES}) or "
-            f"impulse:NODE (NODE in 2..{layout.design_elements + 1}), "
+            f"initial condition must be tip-load[:FORCE_N], tip-deflection:D (m, or DL: D times the length, "
+            f"|D| <= {DEFLECTION_LIMIT:g} L), mode:K (K in 1..{self._plant_modes()}), "
+            f"impulse:NODE (NODE in 2..{layout.design_elements + 1}) or rest, "
             f"got {self.initial!r}"
         )
 
+    def _plant_modes(self) -> int:
+        return dict(self.design_options()).get("plant_modes", PLANT_MODES)
+
     def plant_options(self) -> dict:
-        return {} if self.physics_step is None else {"physics_step": self.physics_step}
+        options = parse_setup(self.setup).plants.options(self.plant)
+        return options | ({} if self.physics_step is None else {"physics_step": self.physics_step})
 
     def key(self) -> dict:
         return asdict(self)
@@ -111,24 +155,36 @@ def _check(ok: bool, name: str, value, allowed: str) -> None:
         raise InputError(f"{name} must be {allowed}, got {value!r}")
 
 
-MODE_TIP_DEFLECTION = 1e-3  # m: a mode:K start has this tip deflection
+MODE_TIP_DEFLECTION = 1e-3  # of the beam length: a mode:K start has this tip deflection
+DEFLECTION_LIMIT = 0.5  # of the length: a tip-deflection start beyond it is no bending start
+
+
+@functools.lru_cache(maxsize=64)
+def _beam(setup: str) -> Beam:
+    return parse_setup(setup).beam.beam()
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(setup: str) -> Layout:
+    parsed = parse_setup(setup)
+    return parsed.layout.layout(_beam(setup).length, parsed.design.elements or Layout().design_elements)
 
 
 @functools.lru_cache(maxsize=32)
-def mode_shape(beam: Beam, spin: Spin, mode: int):
-    """(w, w') of rotating design mode K at the design nodes, scaled to a 1 mm tip deflection
-    (cached: a scenario parses its initial condition when made and again when run)."""
+def mode_shape(beam: Beam, spin: Spin, mode: int, layout: Layout, plant_modes: int):
+    """(w, w') of rotating design mode K at the design nodes, scaled to a tip deflection of
+    MODE_TIP_DEFLECTION times the length (cached: a scenario parses its initial condition when
+    made and again when run)."""
     import numpy as np
 
     from controllers.design import design_model
 
-    layout = Layout()
-    model = design_model(beam, spin.omega, layout, PLANT_MODES, layout.design_elements)
+    model = design_model(beam, spin.omega, layout, plant_modes, layout.design_elements)
     fe = model.fe
     phi = model.shapes[:, mode - 1]
     w = np.concatenate([[0.0], phi[fe.w_dofs]])
     slope = np.concatenate([[0.0], phi[fe.slope_dofs]])
-    scale = MODE_TIP_DEFLECTION / w[-1]
+    scale = MODE_TIP_DEFLECTION * layout.length / w[-1]
     shape = np.stack([w * scale, slope * scale], -1)
     shape.setflags(write=False)  # shared by every scenario with this start
     return shape

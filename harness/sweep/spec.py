@@ -4,6 +4,7 @@
     per_point_limit = 120          # s of wall time per time-simulated point (default 120)
 
     [base]                         # any Scenario field (harness/closed_loop/scenario.py), or rpm instead of eta
+    study = "../studies/spin_up.toml"   # optional: a study file (relative to this file) the rest overrides
     duration = 0.1
 
     [simulate]                     # closed-loop time simulation of every point, any plant
@@ -39,7 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.scheduling import SCHEDULED
 from harness.closed_loop.scenario import Scenario
+from harness.study.schema import load_study, parse_setup
 from plants.beam import Beam, InputError
 
 SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop")}
@@ -54,12 +57,12 @@ AXES = (*FIELD_TYPES, "rpm")
 SIGNIFICANT = 12  # axis values are rounded to this many digits, so 0.1 * 3 and 0.3 give one key
 
 
-def rpm_to_eta(rpm: float) -> float:
-    return rpm * 2 * math.pi / 60 / Beam().frequency_scale
+def rpm_to_eta(rpm: float, beam: Beam) -> float:
+    return rpm * 2 * math.pi / 60 / beam.frequency_scale
 
 
-def eta_to_rpm(eta: float) -> float:
-    return eta * Beam().frequency_scale * 60 / (2 * math.pi)
+def eta_to_rpm(eta: float, beam: Beam) -> float:
+    return eta * beam.frequency_scale * 60 / (2 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,8 @@ class Point:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     def columns(self) -> dict:
-        return {"key": self.key, "method": self.method, **self.scenario.key(), "rpm": eta_to_rpm(self.scenario.eta)}
+        return {"key": self.key, "method": self.method, **self.scenario.key(),
+                "rpm": eta_to_rpm(self.scenario.eta, self.scenario.design_beam())}
 
 
 @dataclass(frozen=True)
@@ -121,9 +125,10 @@ def parse_sweep(data: dict, path: Path) -> SweepSpec:
     limit = data.get("per_point_limit", DEFAULT_LIMIT)
     if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0:
         raise InputError(f"{where}: per_point_limit must be a number of seconds > 0, got {limit!r}")
-    base = _table(data, "base", where)
-    _known(base, AXES, f"{where} [base]", "scenario field")
-    base = _with_eta({k: _coerce(k, v, f"{where} [base] {k}") for k, v in base.items()}, f"{where} [base]")
+    base = dict(_table(data, "base", where))
+    _known(base, (*AXES, "study"), f"{where} [base]", "scenario field")
+    study = _study_values(base.pop("study", None), path, f"{where} [base] study")
+    base = _with_eta(study | {k: _coerce(k, v, f"{where} [base] {k}") for k, v in base.items()}, f"{where} [base]")
     _scenario(base, f"{where} [base]")
     sections = tuple(_section(name_, _table(data, name_, where), base, where) for name_ in SECTIONS if name_ in data)
     if not sections:
@@ -190,6 +195,9 @@ def _check_linear(point: Point, where: str) -> None:
                          'use saturation = "none" or [simulate]')
     if s.spin_up > 0:
         raise InputError(f"{where}: spin_up {s.spin_up!r} makes the plant time-varying; use spin_up = 0 or [simulate]")
+    if s.scheme == SCHEDULED:
+        raise InputError(f"{where}: the scheduled scheme follows a spin profile (at constant spin it is the rotating "
+                         "scheme); use [simulate] for it")
     if s.delay_samples and point.method == "continuous":
         raise InputError(f"{where}: delay_samples {s.delay_samples} needs loop = \"sampled\" "
                          "(the continuous loop has no delay)")
@@ -289,8 +297,18 @@ def _with_eta(values: dict, where: str) -> dict:
     """rpm given: replaced by the eta of the nominal beam."""
     if "rpm" not in values:
         return values
-    values = {k: v for k, v in values.items() if k != "rpm"} | {"eta": _coerce("eta", rpm_to_eta(values["rpm"]), where)}
+    beam = parse_setup(values.get("setup", "")).beam.beam()
+    values = {k: v for k, v in values.items() if k != "rpm"} | {"eta": _coerce("eta", rpm_to_eta(values["rpm"], beam), where)}
     return values
+
+
+def _study_values(name, path: Path, where: str) -> dict:
+    """The Scenario values of the study the base names (a path relative to the sweep file)."""
+    if name is None:
+        return {}
+    if not isinstance(name, str):
+        raise InputError(f"{where}: give the study file's path as a string, got {name!r}")
+    return load_study(path.parent / name).scenario_values()
 
 
 def _scenario(values: dict, where: str) -> Scenario:

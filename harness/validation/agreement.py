@@ -8,6 +8,7 @@ import numpy as np
 
 DAMPINGS = (0.0, 0.02)
 REFERENCE = "fe"
+DESIGNED_SCHEMES = ("rotating", "nonrotating", "published", "scheduled")  # the schemes with a controller
 
 
 # Agreement tolerances against the FE plant, per plant: relative error of lambda_1..4,
@@ -52,8 +53,8 @@ def agreement(results: dict, frequencies: dict) -> list[Check]:
             continue
         for k, (lam, ref) in enumerate(zip(frequencies[plant], reference)):
             checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / ref - 1, tol["lambda"]))
-        for damping in DAMPINGS:
-            for scheme in ("rotating", "nonrotating", "published"):
+        for damping in sorted({d for (_, _, d) in results}):
+            for scheme in DESIGNED_SCHEMES:
                 mine, ref = results.get((plant, scheme, damping)), results.get((REFERENCE, scheme, damping))
                 if mine is None or ref is None:
                     continue

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.closed_loop.scenario import SCHEMES  # noqa: E402
+from harness.closed_loop.scenario import ALL_SCHEMES  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
@@ -53,15 +53,19 @@ def _figure_tip(out: Path, results: dict, scheme: str) -> Path:
 
 
 def _figure_energy(out: Path, results: dict, damping: float) -> Path:
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    for ax, scheme in zip(axes.ravel(), SCHEMES):
+    schemes = [s for s in ALL_SCHEMES if any(k[1] == s for k in results)]
+    rows = (len(schemes) + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(10, 3.25 * rows), sharex=True, squeeze=False)
+    for ax in axes.ravel()[len(schemes):]:
+        ax.set_visible(False)
+    for ax, scheme in zip(axes.ravel(), schemes):
         for (plant, s, d), r in results.items():
             if s == scheme and d == damping:
                 ax.semilogy(r.time, np.maximum(r.residual_energy, 1e-30), lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
         ax.set_title(f"R_r, scheme {scheme}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    for ax in axes[-1]:
+    for ax in axes.ravel()[max(0, len(schemes) - 2):len(schemes)]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} %")
     fig.tight_layout()
@@ -75,15 +79,17 @@ def _diverged_note(run: dict) -> str:
     return f" (diverged at {run['diverged_at']:.3g} s)" if run["diverged"] else ""
 
 
-def write_report(out: Path, payload: dict, results: dict) -> Path:
-    figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
+def write_report(out: Path, payload: dict, results: dict, *, setting: str | None = None, sections: tuple[str, ...] = ()) -> Path:
+    """report.md: ``setting`` describes the study (default: the paper's), ``sections`` are the
+    study's own markdown sections (spin-up comparison, amplitude sweep), placed after the runs."""
+    figures = [_figure_tip(out, results, s) for s in ALL_SCHEMES if any(k[1] == s for k in results)]
     figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
+    setting = setting or (f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
+                          f"({DEFAULT_TIP_LOAD:g} N released at t = 0)")
     lines = [
         "# Validation: the paper's controller against independent plants",
         "",
-        f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
-        f"({DEFAULT_TIP_LOAD:g} N released at t = 0), "
-        f"{payload['duration']:g} s per run. Plants: {', '.join(payload['frequencies'])}.",
+        f"{setting}, {payload['duration']:g} s per run. Plants: {', '.join(payload['frequencies'])}.",
         "",
     ]
     if payload["unavailable"]:
@@ -99,6 +105,8 @@ def write_report(out: Path, payload: dict, results: dict) -> Path:
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
                      f"{_diverged_note(r)} | {r['tip_rms_first'] * 1e3:.4f} | "
                      f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
+    for section in sections:
+        lines += ["", section]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
     lines += ["", "Recordings: " + ", ".join(f"`rerun {p}`" for p in payload["recordings"].values()), ""]
     path = out / "report.md"

@@ -1,46 +1,48 @@
-"""The main job's runs: every available plant x scheme x damping on the paper's beam at eta = 3,
-recorded, with the agreement checks of each plant against the full-order FE plant."""
+"""The main job's runs: every available plant x scheme x damping of a study (the paper's beam at
+eta = 3 by default), recorded, with the agreement checks of each plant against the full-order FE plant."""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
 
-from harness.closed_loop.scenario import SCHEMES
-from harness.validation.agreement import DAMPINGS, agreement
+from harness.validation.agreement import agreement
 
 DEFAULT_PLANTS = ("fe", "modal", "exudyn", "mujoco")
 DURATION = 0.5  # s: about 16 periods of mode 1
 QUICK_DURATION = 0.1
 
 
-def validation(plants: list[str], duration: float, out: Path, progress=None) -> dict:
+def validation(plants: list[str], duration: float, out: Path, progress=None, study=None) -> dict:
     """Run everything, write the .rrd files, and return the validation.json payload."""
     from harness.output.artifacts import save_arrays
     from harness.output.recording import write_recording
     from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
-    from harness.closed_loop.scenario import Scenario
+    from harness.study.schema import Study
     from plants.registry import PlantUnavailable, make_plant, plant_modes
 
-    total = len(plants) * len(SCHEMES) * len(DAMPINGS)
+    study = study or Study()
+    schemes, dampings = study.schemes(), study.damping_ratios()
+    total = len(plants) * len(schemes) * len(dampings)
     done = 0
     runs, results, unavailable, frequencies = [], {}, {}, {}
-    energy_design = energy_basis(Scenario())
+    energy_design = energy_basis(study.scenario(duration=duration))
     interrupted = False
     try:
         for plant_name in plants:
+            nominal = study.scenario(plant=plant_name)
             try:
-                frequencies[plant_name] = plant_modes(plant_name, Scenario(plant=plant_name).plant_spec(), 4)["lambda"][:4]
+                frequencies[plant_name] = plant_modes(plant_name, nominal.plant_spec(), 4, **modes_options(nominal))["lambda"][:4]
             except PlantUnavailable as error:
                 unavailable[plant_name] = str(error)
-                done += len(SCHEMES) * len(DAMPINGS)
+                done += len(schemes) * len(dampings)
                 _progress(progress, done, total, f"{plant_name}: unavailable ({error})")
                 continue
-            for damping in DAMPINGS:
-                base = Scenario(plant=plant_name, damping=damping, duration=duration)
-                plant = make_plant(plant_name, base.plant_spec())  # one plant per damping, reset per scheme
-                for scheme in SCHEMES:
-                    scenario = Scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
+            for damping in dampings:
+                base = study.scenario(plant=plant_name, damping=damping, duration=duration)
+                plant = make_plant(plant_name, base.plant_spec(), **base.plant_options())  # one plant per damping, reset per scheme
+                for scheme in schemes:
+                    scenario = study.scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
                     started = time.perf_counter()
                     result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
                     results[(plant_name, scheme, damping)] = result
@@ -55,7 +57,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
     except KeyboardInterrupt:  # write what ran, then let the caller exit 130
         interrupted = True
     recordings = {}
-    for damping in DAMPINGS:
+    for damping in dampings:
         chosen = [r for (p, s, d), r in results.items() if d == damping]
         if chosen:
             path = write_recording(out / f"validation_zeta{damping:g}.rrd", chosen)
@@ -67,6 +69,8 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
         save_arrays(out / "validation.npz", list(results.values()))
     checks = agreement(results, frequencies)
     return {
+        "study": study.name or "default",
+        "description": study.description,
         "duration": duration,
         "plants": plants,
         "unavailable": unavailable,
@@ -76,6 +80,11 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
         "recordings": recordings,
         "interrupted": interrupted,
     }, results
+
+
+def modes_options(scenario) -> dict:
+    """The plant options that its modes() function takes (its discretisation, not its stepping)."""
+    return {k: v for k, v in scenario.plant_options().items() if k not in ("physics_step", "integrator")}
 
 
 def _progress(stream, done: int, total: int, text: str) -> None:

@@ -1,0 +1,474 @@
+"""Study files (TOML): everything one closed-loop study is made of, validated by msgspec.
+
+    name = "spin_up"                         # optional; default: the file's stem
+    description = "..."
+    plant = "fe"                             # what `run STUDY.toml` runs (options override)
+    scheme = "scheduled"
+    initial = "rest"                         # tip-load[:F] | tip-deflection:D[L] | mode:K | impulse:NODE | rest
+    duration = 1.0                           # s
+    control_rate = 20000                     # Hz
+    saturation = 50.0                        # N; omit for none
+    [beam]       length, youngs_modulus, density, and the section as depth + thickness, or as
+                 area + second_moment, or the stiffnesses directly (bending_stiffness, axial_stiffness,
+                 mass_per_length); hub_radius; plane = "inplane" | "flapwise"
+    [spin]       eta | rpm | omega (rad/s); profile = "constant" | "quintic" | "cycloidal" | "table";
+                 ramp_time (s); table = [[t, Omega], ...] (rad/s, piecewise linear)
+    [layout]     actuator_nodes, sensor_nodes (design-mesh nodes), or actuators, sensors (x in m)
+    [design]     elements, plant_modes, controlled_modes, input_weight, weighting, observer,
+                 observer_abscissa, process_noise, sensor_noise, design_damping, lqr_method, schedule_points
+    [damping]    ratio
+    [plants.fe]  elements; [plants.modal] modes, elements; [plants.exudyn] elements, physics_step;
+    [plants.mujoco] segments, integrator, physics_step
+    [validate]   plants, schemes, damping_ratios, initials, saturations, quick_duration
+
+Any unknown key, wrong type or value out of range is one line naming the key (InputError). What
+a Scenario cannot hold as a plain value (beam, layout, design options, discretisation, a spin
+table) travels in it as the canonical JSON of a :class:`Setup`.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta, Struct
+
+from controllers.design import LQR_METHODS, OBSERVERS, SCHEMES, WEIGHTINGS
+from controllers.scheduling import SCHEDULED
+from plants.beam import PLANES, SPIN_PROFILES, Beam, InputError, Layout, spin_from
+from plants.registry import PLANTS
+
+Positive = Annotated[float, Meta(gt=0)]
+NonNegative = Annotated[float, Meta(ge=0)]
+Count = Annotated[int, Meta(ge=1)]
+Ratio = Annotated[float, Meta(ge=0, lt=1)]
+PlantName = Literal[tuple(PLANTS)]
+SchemeName = Literal[(*SCHEMES, SCHEDULED)]
+PAPER_SCHEMES = SCHEMES  # what validate runs unless the study says otherwise
+
+
+class Table(Struct, forbid_unknown_fields=True, frozen=True, kw_only=True, omit_defaults=True):
+    """A study table: unknown keys refused, hashable, defaults left out of its JSON."""
+
+    def given(self) -> dict:
+        """The keys the file set (None: the model's own default)."""
+        return {k: v for k, v in msgspec.structs.asdict(self).items() if v is not None}
+
+
+class BeamTable(Table):
+    length: Positive | None = None
+    youngs_modulus: Positive | None = None
+    density: Positive | None = None
+    depth: Positive | None = None
+    thickness: Positive | None = None
+    area: Positive | None = None
+    second_moment: Positive | None = None  # for bending in the chosen plane [m^4]
+    bending_stiffness: Positive | None = None
+    axial_stiffness: Positive | None = None
+    mass_per_length: Positive | None = None
+    hub_radius: NonNegative | None = None
+    plane: Literal[PLANES] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.area is None) != (self.second_moment is None):
+            raise ValueError("give area and second_moment together")
+        clashes = {"area": ("depth", "thickness", "axial_stiffness", "mass_per_length"), "second_moment": ("bending_stiffness",)}
+        for key, others in clashes.items():
+            for other in others:
+                if getattr(self, key) is not None and getattr(self, other) is not None:
+                    raise ValueError(f"give {key} or {other}, not both")
+
+    def beam(self) -> Beam:
+        given = self.given()
+        area, second = given.pop("area", None), given.pop("second_moment", None)
+        if area is not None:
+            default = Beam()
+            E, rho = given.get("youngs_modulus", default.youngs_modulus), given.get("density", default.density)
+            given |= {"bending_stiffness": E * second, "axial_stiffness": E * area, "mass_per_length": rho * area}
+        return Beam(**given)
+
+
+class SpinTable(Table):
+    eta: NonNegative | None = None
+    rpm: NonNegative | None = None
+    omega: NonNegative | None = None  # rad/s
+    profile: Literal[("constant", *SPIN_PROFILES)] = "constant"
+    ramp_time: NonNegative = 0.0
+    table: tuple[tuple[NonNegative, NonNegative], ...] = ()  # (t [s], Omega [rad/s])
+
+    def __post_init__(self) -> None:
+        rates = [k for k in ("eta", "rpm", "omega") if getattr(self, k) is not None]
+        if len(rates) > 1:
+            raise ValueError(f"give one of eta, rpm, omega, got {' and '.join(rates)}")
+        if self.profile == "table":
+            if rates or self.ramp_time:
+                raise ValueError("a table profile takes its rates and ramp time from the table; drop "
+                                 + ", ".join(rates + ["ramp_time"] * bool(self.ramp_time)))
+            if len(self.table) < 2 or self.table[0][0] != 0 or any(b[0] <= a[0] for a, b in zip(self.table, self.table[1:])):
+                raise ValueError("table needs two or more [t, Omega] points, times from 0 strictly increasing")
+            if self.table[-1][1] <= 0:
+                raise ValueError("table's last rate must be > 0 rad/s")
+            return
+        if self.table:
+            raise ValueError(f"table needs profile = 'table', got {self.profile!r}")
+        if self.profile == "constant" and self.ramp_time:
+            raise ValueError("a constant spin has no ramp_time; give profile = 'quintic', 'cycloidal' or 'table'")
+        if self.profile != "constant" and not self.ramp_time:
+            raise ValueError(f"a {self.profile} spin-up needs ramp_time > 0 s")
+
+    def values(self, beam: Beam) -> tuple[dict, tuple]:
+        """Scenario values (eta, spin_up, spin_profile) and the normalised table of a Setup."""
+        if self.profile == "table":
+            t_end, final = self.table[-1]
+            normalised = tuple((t / t_end, rate / final) for t, rate in self.table)
+            return {"eta": final / beam.frequency_scale, "spin_up": t_end, "spin_profile": "table"}, normalised
+        values = {} if self.profile == "constant" else {"spin_up": self.ramp_time, "spin_profile": self.profile}
+        if self.rpm is not None or self.omega is not None:
+            values["eta"] = spin_from(beam, rpm=self.rpm, omega=self.omega).omega / beam.frequency_scale
+        elif self.eta is not None:
+            values["eta"] = self.eta
+        return values, ()
+
+
+class LayoutTable(Table):
+    actuator_nodes: tuple[Count, ...] | None = None
+    sensor_nodes: tuple[Count, ...] | None = None
+    actuators: tuple[NonNegative, ...] | None = None  # x [m]
+    sensors: tuple[NonNegative, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for role in ("actuator", "sensor"):
+            nodes, positions = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
+            if nodes is not None and positions is not None:
+                raise ValueError(f"give {role}_nodes or {role}s, not both")
+            if (nodes if nodes is not None else positions) == ():
+                raise ValueError(f"at least one {role} is needed")
+
+    def layout(self, length: float, elements: int) -> Layout:
+        given = {"actuator_nodes": self.actuator_nodes, "sensor_nodes": self.sensor_nodes,
+                 "actuator_positions": self.actuators, "sensor_positions": self.sensors}
+        return Layout(length=length, design_elements=elements, **{k: v for k, v in given.items() if v is not None})
+
+
+class DesignTable(Table):
+    elements: Count | None = None
+    plant_modes: Count | None = None
+    controlled_modes: Count | None = None
+    input_weight: Positive | None = None
+    weighting: Literal[WEIGHTINGS] | None = None
+    observer: Literal[OBSERVERS] | None = None
+    observer_abscissa: Annotated[float, Meta(lt=0)] | None = None
+    process_noise: Positive | None = None
+    sensor_noise: Positive | None = None
+    design_damping: Ratio | None = None
+    lqr_method: Literal[LQR_METHODS] | None = None
+    schedule_points: Annotated[int, Meta(ge=2)] | None = None
+
+    def options(self) -> dict:
+        """design_controller's keyword arguments (schedule_points is the scheduled scheme's)."""
+        given = self.given()
+        given.pop("schedule_points", None)
+        if "controlled_modes" in given:
+            given["controlled"] = given.pop("controlled_modes")
+        return given
+
+
+class FETable(Table):
+    elements: Count | None = None
+
+
+class ModalTable(Table):
+    modes: Count | None = None
+    elements: Count | None = None
+
+
+class ExudynTable(Table):
+    elements: Count | None = None
+    physics_step: Positive | None = None
+
+
+class MuJoCoTable(Table):
+    segments: Annotated[int, Meta(ge=2)] | None = None
+    integrator: str | None = None
+    physics_step: Positive | None = None
+
+
+class PlantsTable(Table):
+    fe: FETable = FETable()
+    modal: ModalTable = ModalTable()
+    exudyn: ExudynTable = ExudynTable()
+    mujoco: MuJoCoTable = MuJoCoTable()
+
+    def options(self, plant: str) -> dict:
+        """The plant constructor's keyword arguments the study sets."""
+        return getattr(self, plant).given()
+
+
+class DampingTable(Table):
+    ratio: Ratio | None = None
+
+
+class ValidateTable(Table):
+    plants: tuple[PlantName, ...] | None = None
+    schemes: tuple[SchemeName, ...] | None = None
+    damping_ratios: tuple[Ratio, ...] | None = None
+    initials: tuple[str, ...] | None = None
+    saturations: tuple[Positive | Literal["none"], ...] | None = None
+    quick_duration: Positive | None = None
+
+
+class Setup(Table):
+    """The part of a study a Scenario carries as JSON: the model, not the run."""
+
+    beam: BeamTable = BeamTable()
+    layout: LayoutTable = LayoutTable()
+    design: DesignTable = DesignTable()
+    plants: PlantsTable = PlantsTable()
+    spin_table: tuple[tuple[float, float], ...] = ()  # normalised (t / spin_up, Omega / final)
+
+    def text(self) -> str:
+        """Canonical JSON, empty for the defaults (the paper's beam, layout and design)."""
+        return "" if self == Setup() else msgspec.json.encode(self).decode()
+
+
+@functools.lru_cache(maxsize=64)
+def parse_setup(text: str) -> Setup:
+    """A Scenario's setup JSON (checked: a hand-edited or stale one fails here, one line)."""
+    if not text:
+        return Setup()
+    try:
+        return msgspec.json.decode(text, type=Setup)
+    except (msgspec.ValidationError, msgspec.DecodeError) as error:
+        raise InputError(f"scenario setup: {_message(error)}") from None
+
+
+class Study(Table):
+    name: str | None = None
+    description: str = ""
+    plant: PlantName | None = None
+    scheme: SchemeName | None = None
+    initial: str | None = None
+    duration: Positive | None = None
+    control_rate: Positive | None = None  # Hz
+    delay_samples: Literal[0, 1] | None = None
+    saturation: Positive | None = None  # N
+    sensor_noise: NonNegative | None = None  # m RMS
+    seed: Annotated[int, Meta(ge=0)] | None = None
+    beam: BeamTable = BeamTable()
+    spin: SpinTable = SpinTable()
+    layout: LayoutTable = LayoutTable()
+    design: DesignTable = DesignTable()
+    damping: DampingTable = DampingTable()
+    plants: PlantsTable = PlantsTable()
+    validate: ValidateTable = ValidateTable()
+
+    def setup(self) -> Setup:
+        return Setup(beam=self.beam, layout=self.layout, design=self.design, plants=self.plants,
+                     spin_table=self.spin.values(self.beam.beam())[1])
+
+    def scenario_values(self) -> dict:
+        """Scenario fields this study sets (the rest keep the Scenario's defaults)."""
+        values = {k: getattr(self, k) for k in ("plant", "scheme", "initial", "duration", "delay_samples", "saturation",
+                                                 "sensor_noise", "seed") if getattr(self, k) is not None}
+        if self.control_rate is not None:
+            values["control_period"] = 1.0 / self.control_rate
+        if self.damping.ratio is not None:
+            values["damping"] = self.damping.ratio
+        values |= self.spin.values(self.beam.beam())[0]
+        text = self.setup().text()
+        return values | ({"setup": text} if text else {})
+
+    def plant_names(self) -> tuple[str, ...]:
+        """The plants validate runs (default: all)."""
+        return self.validate.plants or tuple(PLANTS)
+
+    def schemes(self) -> tuple[str, ...]:
+        """The schemes validate runs (default: the paper's four)."""
+        return self.validate.schemes or PAPER_SCHEMES
+
+    def damping_ratios(self) -> tuple[float, ...]:
+        from harness.validation.agreement import DAMPINGS
+
+        return self.validate.damping_ratios or DAMPINGS
+
+    def initials(self) -> tuple[str, ...]:
+        return self.validate.initials or (self.scenario().initial,)
+
+    def saturations(self) -> tuple[float | None, ...]:
+        if self.validate.saturations is None:
+            return (self.scenario().saturation,)
+        return tuple(None if v == "none" else v for v in self.validate.saturations)
+
+    def scenario(self, **overrides):
+        """The Scenario of `run`: the study's values, then the given (non-None) overrides."""
+        from harness.closed_loop.scenario import Scenario
+
+        values = self.scenario_values() | {k: v for k, v in overrides.items() if v is not None}
+        return Scenario(**values)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read, validate and check a study file; InputError (one line, naming the key) otherwise."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as error:
+        raise InputError(f"study file {str(path)!r} cannot be read: {error.strerror or error}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: not valid TOML: {error}") from None
+    return parse_study(data, path)
+
+
+def parse_study(data: dict, path: Path) -> Study:
+    try:
+        study = msgspec.convert(data, type=Study)
+    except msgspec.ValidationError as error:
+        raise InputError(f"{path}: {_message(error, data)}") from None
+    if study.name is None:
+        study = msgspec.structs.replace(study, name=path.stem)
+    check_study(study, str(path))
+    return study
+
+
+def _message(error: msgspec.ValidationError | msgspec.DecodeError, data: dict | None = None) -> str:
+    """msgspec's "Expected ... - at `$.beam.length`" as "beam.length = -1: expected ...", with the
+    allowed keys for an unknown one."""
+    text = str(error)
+    match = re.fullmatch(r"(.*) - at `\$\.?(.*)`", text, re.S)
+    if not match:
+        return text
+    message, where = match.group(1), match.group(2)
+    unknown = re.fullmatch(r"Object contains unknown field `(.*)`", message)
+    if unknown:
+        table = _struct_at(Study, where)
+        allowed = ", ".join(f.name for f in msgspec.structs.fields(table)) if table else ""
+        key = f"{where}.{unknown.group(1)}" if where else unknown.group(1)
+        return f"{key}: unknown key" + (f"; allowed: {allowed}" if allowed else "")
+    value = _value_at(data, where) if data is not None else None
+    shown = f" = {value!r}" if value is not None and not isinstance(value, dict) else ""
+    if message.startswith("Invalid enum value"):
+        choices = typing.get_args(_type_at(Study, where))
+        message = "must be one of " + ", ".join(map(str, choices)) if choices else message
+    return f"{where or 'study'}{shown}: {message[0].lower()}{message[1:]}"
+
+
+def _type_at(kind, where: str):
+    """The declared type at a path of Study such as "validate.plants[1]" (Optional and tuple
+    element types unwrapped; None where the path leaves the schema)."""
+    for part in re.findall(r"[^.\[\]]+", where):
+        kind = _unwrap(kind)
+        if isinstance(kind, type) and issubclass(kind, Struct):
+            kind = {f.name: f.type for f in msgspec.structs.fields(kind)}.get(part)
+        elif typing.get_origin(kind) is tuple:
+            kind = typing.get_args(kind)[0]
+        else:
+            return None
+    return _unwrap(kind)
+
+
+def _unwrap(kind):
+    """X | None -> X, Annotated[X, ...] -> X."""
+    while True:
+        if typing.get_origin(kind) is typing.Annotated:
+            kind = typing.get_args(kind)[0]
+        elif typing.get_origin(kind) in (types.UnionType, typing.Union):
+            kinds = [k for k in typing.get_args(kind) if k is not type(None)]
+            if len(kinds) != 1:
+                return kind
+            kind = kinds[0]
+        else:
+            return kind
+
+
+def _struct_at(struct, where: str):
+    """The Struct type at a dotted path of Study (None if it is not a table)."""
+    kind = _type_at(struct, where)
+    return kind if isinstance(kind, type) and issubclass(kind, Struct) else None
+
+
+def _value_at(data, where: str):
+    for part in re.findall(r"[^.\[\]]+", where):
+        try:
+            data = data[int(part)] if isinstance(data, list) else data[part]
+        except (KeyError, IndexError, ValueError, TypeError):
+            return None
+    return data
+
+
+class _Key:
+    """Context manager prefixing an InputError with the key it belongs to."""
+
+    def __init__(self, where: str, key: str) -> None:
+        self.prefix = f"{where}: {key}"
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind, error, tb) -> bool:
+        if isinstance(error, InputError):
+            raise InputError(f"{self.prefix}: {error}") from None
+        return False
+
+
+def check_study(study: Study, where: str) -> None:
+    """The checks that need the model: each error names the key it comes from."""
+    from controllers.design import CONTROLLED_MODES, PLANT_MODES, check_locations, check_nyquist, design_model
+
+    with _Key(where, "beam"):
+        beam = study.beam.beam()
+    elements = study.design.elements or Layout().design_elements
+    try:
+        study.layout.layout(beam.length, elements)
+    except InputError as error:  # Layout's messages start with the role
+        role = "sensor" if str(error).startswith("sensor") else "actuator"
+        raise InputError(f"{where}: {_layout_key(study, role)}: {error}") from None
+    with _Key(where, "spin"):
+        scenario = study.scenario()
+    options = study.design.options()
+    controlled = options.get("controlled", CONTROLLED_MODES)
+    with _Key(where, "design.controlled_modes"):
+        if controlled > options.get("plant_modes", PLANT_MODES):
+            raise InputError(f"{controlled} controlled modes, but the design model has {options.get('plant_modes', PLANT_MODES)}")
+    rates = {scenario.design_spin().omega} | ({0.0} if "nonrotating" in study.schemes() else set())
+    for omega in sorted(rates):
+        with _Key(where, "design"):
+            model = design_model(beam, omega, scenario.layout(), options.get("plant_modes", PLANT_MODES), elements)
+        with _Key(where, "control_rate"):
+            check_nyquist(model.omega[:controlled], scenario.control_period)
+        for role in ("actuator", "sensor"):
+            with _Key(where, _layout_key(study, role)):
+                check_locations(model, controlled, scenario.layout(), roles=(role,))
+    for key, values, field in (("initials", study.initials(), "initial"), ("saturations", study.saturations(), "saturation")):
+        for value in values:
+            with _Key(where, f"validate.{key}" if getattr(study.validate, key) is not None else field):
+                study.scenario(**{field: value})
+    for plant in study.plant_names():
+        with _Key(where, "validate.plants" if study.validate.plants is not None else "plant"):
+            refuse_plant(plant, study.scenario(plant=plant))
+    integrator = study.plants.mujoco.integrator
+    if integrator is not None and "mujoco" in study.plant_names():
+        from plants.mujoco_plant import INTEGRATORS
+
+        if integrator not in INTEGRATORS:
+            raise InputError(f"{where}: plants.mujoco.integrator = {integrator!r}: must be one of {', '.join(INTEGRATORS)}")
+
+
+def _layout_key(study: Study, role: str) -> str:
+    return f"layout.{role}s" if getattr(study.layout, f"{role}s") is not None else f"layout.{role}_nodes"
+
+
+def refuse_plant(plant: str, scenario) -> None:
+    """One line when a plant cannot model the scenario (before any run)."""
+    spinning_up = scenario.spin_up > 0
+    if plant == "modal" and spinning_up:
+        raise InputError("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
+                         "run the spin-up on the fe, exudyn or mujoco plant")
+    if plant == "exudyn" and spinning_up and scenario.design_beam().plane == "flapwise":
+        raise InputError("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
+                         "so it cannot follow a spin-up; run it on the fe or mujoco plant")

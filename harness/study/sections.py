@@ -1,0 +1,348 @@
+"""A study's own comparisons in `validate STUDY.toml`, after the standard runs and agreement checks:
+
+* a spin-up: every scheme on every plant during and after the ramp (tip RMS, peak force), and the
+  frozen-spin closed-loop abscissa along the profile (the FE plant held at each rate, closed by
+  the controller as it is at that rate);
+* several starts or saturations (large deflections): each plant's departure from the FE plant
+  against the start amplitude (tip-RMS ratio, open-loop mode-1 frequency from the projected
+  free decay), the amplitudes where it passes 1 % and 5 %, and each scheme's stability with and
+  without saturation.
+
+Each returns markdown for report.md and a plain dict for validation.json.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossing amplitude is reported
+PATH_POINTS = 21  # frozen-spin rates along a spin-up profile
+REFERENCE = "fe"
+
+
+def setting(study) -> str | None:
+    """One sentence on what the study runs (None for the default study: the report's own wording)."""
+    if study == type(study)():
+        return None
+    s = study.scenario()
+    beam, spin = s.design_beam(), s.nominal_spin()
+    ramp = f", {spin.profile} spin-up from {spin.rate(0.0):.4g} rad/s over {spin.ramp_time:g} s" if not spin.constant else ""
+    text = (f"Study `{study.name}`{': ' + study.description if study.description else ''}. Beam L = {beam.length:g} m, "
+            f"EI = {beam.EI:.5g} N m^2, rho A = {beam.rho_A:.5g} kg/m, {beam.plane} bending; spin Omega = {spin.omega:.4g} rad/s "
+            f"(eta = {s.eta:.4g}){ramp}; control at {1 / s.control_period:.6g} Hz; start {s.initial}")
+    return text
+
+
+def study_sections(study, plants: list[str], duration: float, out: Path, results: dict, progress=None) -> tuple[list[str], dict]:
+    sections, extra = [], {}
+    nominal = study.scenario(duration=duration)
+    if nominal.spin_up > 0:
+        text, extra["spin_up"] = spin_up_section(study, nominal, results, out)
+        sections.append(text)
+    if len(study.initials()) > 1 or len(study.saturations()) > 1:
+        text, extra["amplitudes"] = amplitude_section(study, plants, duration, out, results, progress)
+        sections.append(text)
+    return sections, extra
+
+
+# ---------------------------------------------------------------- spin-up
+
+
+def spin_up_metrics(result) -> dict:
+    """Tip RMS during the ramp and after it, peak force and peak tip deflection of one run."""
+    ramp = result.scenario.spin_up
+    during, after = result.time <= ramp, result.time > ramp
+
+    def rms(values: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+    return {"tip_rms_during": rms(result.tip[during]), "tip_rms_after": rms(result.tip[after]),
+            "peak_force": float(np.max(np.abs(result.force))) if result.force.size else 0.0,
+            "peak_tip": float(np.max(np.abs(result.tip)))}
+
+
+def frozen_spin_abscissae(scenarios: list, rates: np.ndarray) -> list[np.ndarray]:
+    """Per scenario, the sampled-loop spectral abscissa [1/s] of the FE plant held at each
+    commanded spin rate (with the scenario's spin error and gain mismatches), closed by the
+    scenario's controller as it is at that rate (a schedule's interpolated gains, the others'
+    fixed ones). Saturation is left out: this is the linear loop. Scenarios differing only in
+    the scheme share the plants."""
+    from controllers.scheduling import ScheduledController, controller_for
+    from harness.closed_loop.runner import design_for, sampled_loop_abscissa
+    from plants.beam import Spin
+    from plants.fe_plant import FEPlant
+
+    plants: dict = {}
+    values = []
+    for scenario in scenarios:
+        linear = replace(scenario, saturation=None, spin_up=0.0, plant="fe", physics_step=None)
+        controller = controller_for(design_for(scenario), scenario.control_period, scenario.delay_samples)
+        spec, options = scenario.plant_spec(), linear.plant_options()
+        row = []
+        for rate in rates:
+            held = replace(spec, spin=Spin(float(rate) * (1 + scenario.spin_error)))
+            plant = plants.get((held, tuple(options.items())))
+            if plant is None:
+                plant = plants[(held, tuple(options.items()))] = FEPlant(held, **options)
+            frozen = controller.frozen(float(rate)) if isinstance(controller, ScheduledController) else controller
+            row.append(sampled_loop_abscissa(linear, plant, frozen))
+        values.append(np.array(row))
+    return values
+
+
+def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict]:
+    spin = nominal.nominal_spin()
+    low, high = spin.rate_range()
+    rates = np.linspace(low, high, PATH_POINTS)
+    schemes = sorted({k[1] for k in results}, key=list(study.schemes()).index)
+    dampings = sorted({k[2] for k in results})
+    rows = []
+    cases = [(scheme, damping) for damping in dampings for scheme in schemes]
+    path = dict(zip(cases, frozen_spin_abscissae([replace(nominal, scheme=s, damping=d) for s, d in cases], rates)))
+    for (plant, scheme, damping), result in results.items():
+        metrics = spin_up_metrics(result)
+        reference = results.get((REFERENCE, scheme, damping))
+        ref = spin_up_metrics(reference) if reference is not None else None
+        abscissa = path[(scheme, damping)]
+        rows.append({"plant": plant, "scheme": scheme, "damping": damping, **metrics,
+                     "during_vs_fe": None if ref is None else metrics["tip_rms_during"] / ref["tip_rms_during"] - 1,
+                     "after_vs_fe": None if ref is None else metrics["tip_rms_after"] / ref["tip_rms_after"] - 1,
+                     "max_frozen_abscissa": float(np.max(abscissa)),
+                     "stable": result.summary()["stable"]})
+    figure = _plot_path(out / "spin_up_abscissa.png", rates, path)
+    tips = _plot_schemes(out / "spin_up_tip.png", results, spin.ramp_time)
+    lines = ["## Spin-up: schemes during and after the ramp", "",
+             f"{spin.profile} spin-up from {low:.4g} to {high:.4g} rad/s (final {spin.omega:.4g} rad/s) over "
+             f"{spin.ramp_time:g} s; 'during' is t <= {spin.ramp_time:g} s, 'after' the rest of the run. "
+             "The frozen-spin abscissa is the largest real part (1/s) of the sampled loop of the FE plant held at each rate "
+             f"along the profile ({PATH_POINTS} rates), closed by the controller as it is at that rate; its maximum over "
+             "the path is shown (> 0: unstable somewhere on the path if the spin stopped there).", "",
+             "| plant | scheme | damping | tip RMS during [mm] | vs FE | tip RMS after [mm] | vs FE | peak force [N] | "
+             "max frozen abscissa [1/s] | stable |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {r['tip_rms_during'] * 1e3:.4f} | {_pct(r['during_vs_fe'])} | "
+                     f"{r['tip_rms_after'] * 1e3:.4f} | {_pct(r['after_vs_fe'])} | {r['peak_force']:.4g} | "
+                     f"{r['max_frozen_abscissa']:+.4g} | {'yes' if r['stable'] else '**no**'} |")
+    lines += ["", "Frozen-spin abscissa along the path [1/s]:", "",
+              "| Omega [rad/s] | " + " | ".join(f"{s} z={d:g}" for s, d in path) + " |",
+              "|---:|" + "---:|" * len(path)]
+    for i in range(0, len(rates), max(1, len(rates) // 10)):
+        lines.append(f"| {rates[i]:.4g} | " + " | ".join(f"{v[i]:+.4g}" for v in path.values()) + " |")
+    lines += ["", f"![spin-up abscissa]({figure.name})", f"![spin-up tip]({tips.name})"]
+    data = {"rates": rates.tolist(), "rows": rows,
+            "frozen_abscissa": [{"scheme": s, "damping": d, "abscissa": v.tolist()} for (s, d), v in path.items()]}
+    return "\n".join(lines), data
+
+
+def _pct(value) -> str:
+    return "" if value is None or not math.isfinite(value) else f"{value * 100:+.2f} %"
+
+
+def _plot_path(path: Path, rates: np.ndarray, abscissae: dict) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for (scheme, damping), values in abscissae.items():
+        ax.plot(rates, values, marker=".", label=f"{scheme}, damping {damping:g}")
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("spin rate held [rad/s]")
+    ax.set_ylabel("sampled-loop abscissa [1/s]")
+    ax.set_title("Frozen-spin closed loop along the spin-up (FE plant)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_schemes(path: Path, results: dict, ramp: float) -> Path:
+    plants = sorted({k[0] for k in results}, key=lambda p: (p != REFERENCE, p))
+    damping = max(k[2] for k in results)
+    fig, axes = plt.subplots(len(plants), 1, figsize=(9, 2.8 * len(plants)), sharex=True, squeeze=False)
+    for ax, plant in zip(axes[:, 0], plants):
+        for (p, scheme, d), r in results.items():
+            if p == plant and d == damping:
+                ax.plot(r.time, r.tip * 1e3, lw=0.9, label=scheme)
+        ax.axvline(ramp, color="grey", ls="--", lw=0.8)
+        ax.set_ylabel("tip [mm]")
+        ax.set_title(f"{plant} plant, damping {damping:g}: rotating-frame tip deflection")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------- amplitudes
+
+
+def mode1_frequency(result) -> float:
+    """Mean frequency [rad/s] of the projected mode-1 displacement over the run, from its
+    interpolated zero crossings (higher modes and the static offset do not shift it)."""
+    m = result.modal_state.shape[1] // 2
+    q = result.modal_state[:, m]
+    q = q - np.mean(q)
+    t = result.time
+    sign = np.signbit(q)
+    k = np.flatnonzero(sign[1:] != sign[:-1])
+    if k.size < 3:
+        return math.nan
+    crossings = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
+    return float(math.pi * (k.size - 1) / (crossings[-1] - crossings[0]))
+
+
+def crossing(amplitudes: list[float], departures: list[float], level: float) -> str:
+    """The amplitude where |departure| first passes ``level``, interpolated linearly between the
+    measured amplitudes; or where it lies outside them."""
+    values = [abs(v) for v in departures]
+    for i, (a, v) in enumerate(zip(amplitudes, values)):
+        if not math.isfinite(v):
+            return f"n/a at {a:g}"
+        if v >= level:
+            if i == 0:
+                return f"<= {a:g} (already at the smallest)"
+            a0, v0 = amplitudes[i - 1], values[i - 1]
+            return f"{a0 + (level - v0) * (a - a0) / (v - v0):.3g}"
+    return f"> {amplitudes[-1]:g} (not reached)"
+
+
+def amplitude_section(study, plants: list[str], duration: float, out: Path, results: dict, progress=None) -> tuple[str, dict]:
+    from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
+    from harness.output.recording import write_recording
+    from plants.registry import PlantUnavailable, make_plant
+
+    damping = study.scenario().damping
+    initials, saturations = study.initials(), study.saturations()
+    schemes = list(study.schemes())
+    runs: dict = {}
+    for plant_name in plants:
+        for initial in initials:
+            base = study.scenario(plant=plant_name, damping=damping, duration=duration, initial=initial)
+            try:
+                plant = make_plant(plant_name, base.plant_spec(), **base.plant_options())
+            except PlantUnavailable:
+                break
+            energy = energy_basis(base)
+            for saturation in saturations:
+                for scheme in schemes:
+                    if scheme == "off" and saturation is not None:
+                        continue  # no force to saturate: the unsaturated run stands for it
+                    scenario = replace(base, scheme=scheme, saturation=saturation)
+                    result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy)
+                    runs[(plant_name, initial, saturation, scheme)] = result
+                    if progress is not None:
+                        progress.write(f"amplitudes: {plant_name:>6} {initial:>22} saturation {saturation} {scheme:>11} "
+                                       f"{result.wall_s:6.2f} s{'  DIVERGED' if result.diverged else ''}\n")
+            plant.close()
+    recordings = []
+    for initial in initials:
+        for saturation in saturations:
+            chosen = [r for (p, i, s, _), r in runs.items() if i == initial and s == saturation]
+            if chosen:
+                name = f"amplitude_{initial.replace(':', '_')}_saturation_{_saturation(saturation).replace(' ', '')}.rrd"
+                recordings.append(str(write_recording(out / name, chosen)))
+    length = study.scenario().design_beam().length
+    amplitudes = [_start_amplitude(runs, initial, plants) / length for initial in initials]
+    rows, thresholds = [], []
+    for plant_name in plants:
+        for saturation in saturations:
+            for scheme in schemes:
+                series = []
+                for initial, amplitude in zip(initials, amplitudes):
+                    mine = runs.get((plant_name, initial, saturation, scheme)) or runs.get((plant_name, initial, None, scheme))
+                    ref = runs.get((REFERENCE, initial, saturation, scheme)) or runs.get((REFERENCE, initial, None, scheme))
+                    if mine is None:
+                        continue
+                    summary = mine.summary()
+                    row = {"plant": plant_name, "initial": initial, "amplitude": amplitude, "saturation": saturation,
+                           "scheme": scheme, "stable": summary["stable"], "diverged": summary["diverged"],
+                           "tip_rms": _rms(mine.tip), "peak_force": summary["peak_force"],
+                           "tip_rms_vs_fe": None if ref is None else _rms(mine.tip) / _rms(ref.tip) - 1,
+                           "frequency_vs_fe": None}
+                    if scheme == "off" and ref is not None:
+                        row["frequency_vs_fe"] = mode1_frequency(mine) / mode1_frequency(ref) - 1
+                    rows.append(row)
+                    series.append(row)
+                if plant_name == REFERENCE or not series or (scheme == "off" and saturation is not None):
+                    continue
+                for metric in ("tip_rms_vs_fe", "frequency_vs_fe"):
+                    values = [r[metric] for r in series if r[metric] is not None]
+                    if len(values) == len(series):
+                        thresholds.append({"plant": plant_name, "scheme": scheme, "saturation": saturation, "metric": metric,
+                                           **{f"passes_{level:g}": crossing([r["amplitude"] for r in series], values, level)
+                                              for level in THRESHOLDS}})
+    figure = _plot_amplitudes(out / "amplitude_departure.png", rows, schemes)
+    lines = ["## Large deflections: departure from the FE plant against the start amplitude", "",
+             f"Starts {', '.join(initials)} (amplitude = tip deflection / L), saturation "
+             f"{', '.join(map(_saturation, saturations))}, damping {damping:g}, {duration:g} s. "
+             "The FE plant is linear; Exudyn (ANCF) and MuJoCo (hinge chain) are geometrically exact. 'tip RMS vs FE' is the "
+             "ratio of tip RMS over the run minus 1; 'mode-1 frequency vs FE' compares the open-loop (off) free decay's "
+             "projected mode-1 frequency.", "",
+             "| plant | scheme | saturation | amplitude | tip RMS [mm] | tip RMS vs FE | mode-1 frequency vs FE | "
+             "peak force [N] | stable |",
+             "|---|---|---|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['plant']} | {r['scheme']} | {_saturation(r['saturation'])} | "
+                     f"{r['amplitude']:g} | {r['tip_rms'] * 1e3:.4f} | {_pct(r['tip_rms_vs_fe'])} | {_pct(r['frequency_vs_fe'])} | "
+                     f"{r['peak_force']:.4g} | {'yes' if r['stable'] else '**no**'}{' (diverged)' if r['diverged'] else ''} |")
+    lines += ["", "Amplitude (tip deflection / L) where the departure from the FE plant passes "
+              + " and ".join(f"{level:.0%}" for level in THRESHOLDS) + ":", "",
+              "| plant | scheme | saturation | metric | " + " | ".join(f"passes {level:.0%}" for level in THRESHOLDS) + " |",
+              "|---|---|---|---|" + "---|" * len(THRESHOLDS)]
+    for t in thresholds:
+        lines.append(f"| {t['plant']} | {t['scheme']} | {_saturation(t['saturation'])} | "
+                     f"{t['metric'].replace('_vs_fe', '').replace('_', ' ')} | "
+                     + " | ".join(t[f"passes_{level:g}"] for level in THRESHOLDS) + " |")
+    lines += ["", f"![departure from FE]({figure.name})", "", "Recordings: " + ", ".join(f"`rerun {p}`" for p in recordings)]
+    return "\n".join(lines), {"rows": rows, "thresholds": thresholds, "recordings": recordings}
+
+
+def _saturation(value: float | None) -> str:
+    return "none" if value is None else f"{value:g} N"
+
+
+def _start_amplitude(runs: dict, initial: str, plants: list[str]) -> float:
+    """|tip deflection| at t = 0 of the start, as the FE plant (else the first plant) has it."""
+    for plant in (REFERENCE, *plants):
+        for (p, i, _, _), result in runs.items():
+            if p == plant and i == initial:
+                return abs(float(result.field[0, 0, -1]))
+    return math.nan
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2)))
+
+
+def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for plant in sorted({r["plant"] for r in rows} - {REFERENCE}):
+        for scheme in schemes:
+            series = [r for r in rows if r["plant"] == plant and r["scheme"] == scheme and r["saturation"] is None]
+            a = [r["amplitude"] for r in series]
+            axes[0].plot(a, [abs(r["tip_rms_vs_fe"] or 0) * 100 for r in series], marker="o", label=f"{plant} {scheme}")
+            if scheme == "off":
+                axes[1].plot(a, [abs(r["frequency_vs_fe"] or 0) * 100 for r in series], marker="o", label=plant)
+    for ax, title in zip(axes, ("|tip RMS / FE - 1| [%]", "|mode-1 frequency / FE - 1| [%] (off)")):
+        for level in THRESHOLDS:
+            ax.axhline(level * 100, color="grey", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("start amplitude (tip deflection / L)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
