@@ -91,6 +91,8 @@ def _settings() -> exu.SimulationSettings:
     ti.newton.modifiedNewtonContractivity = 0.1
     ti.newton.relativeTolerance = 1e-7
     ti.newton.absoluteTolerance = 1e-6  # a spin-up starts at rest: with 1e-10 the residual ~0 never converges
+    # a slow spin's centrifugal load is small against the round-off floor of its residual (~EA * 1e-15 N)
+    s.staticSolver.newton.absoluteTolerance = 1e-6
     return s
 
 

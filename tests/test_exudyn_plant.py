@@ -8,7 +8,7 @@ from plants.beam import Beam, InputError, Spin
 from plants.exudyn_plant import ExudynPlant, kelvin_voigt_beta, modes
 from plants.fe_model import natural_frequencies
 from plants.fe_plant import FEPlant
-from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipLoad
+from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipDeflection, TipLoad
 
 BEAM = Beam()
 SPIN = Spin(3 * BEAM.frequency_scale)
@@ -172,12 +172,37 @@ def test_bad_forces_are_refused():
     plant.close()
 
 
-def test_flapwise_bending_is_refused():
-    spec = PlantSpec(beam=BEAM.with_plane("flapwise"), spin=SPIN)
-    with pytest.raises(InputError, match="in-plane"):
-        ExudynPlant(spec)
-    with pytest.raises(InputError, match="in-plane"):
-        modes(spec)
+@pytest.mark.parametrize("hub_radius", [0.0, 0.2])
+def test_flapwise_modes_match_the_fe_flapwise_model(hub_radius):
+    """The planar ANCF cable in the plane of beam and spin axis, rotating frame: centrifugal
+    stiffening, no softening of the flap co-ordinate, no Coriolis. Its modes are the FE flapwise
+    model's (stiffened: 4.797 at eta = 3, against 3.744 in-plane), to the 12-element mesh error."""
+    beam = Beam(plane="flapwise", hub_radius=hub_radius)
+    spec = PlantSpec(beam=beam, spin=Spin(3 * beam.frequency_scale))
+    lam = np.array(modes(spec, 4)["lambda"])
+    fe, _ = natural_frequencies(beam, spec.spin.omega, elements=48, axial=True, count=4)
+    np.testing.assert_allclose(lam, fe, rtol=6e-4)
+    inplane = natural_frequencies(Beam(hub_radius=hub_radius), 3 * Beam().frequency_scale, elements=24, count=1)[0]
+    assert lam[0] > inplane[0] + 0.9  # no spin softening of the flap co-ordinate
+
+
+@pytest.mark.crosssim
+def test_flapwise_open_loop_matches_the_fe_plant():
+    """Released from a 1 mm flapwise tip deflection (10 N would bend the thin side 7 cm), undamped:
+    the two damping laws differ (Kelvin-Voigt on mode 1 damps mode 2 by 16 %, and the start
+    excites mode 2), which alone makes 2.7 % of waveform difference at 2 %."""
+    beam = BEAM.with_plane("flapwise")
+    spec = PlantSpec(beam=beam, spin=Spin(3 * beam.frequency_scale))
+    a = tip_history(ExudynPlant(spec), TipDeflection(1e-3), 4000)
+    b = tip_history(FEPlant(spec), TipDeflection(1e-3), 4000)
+    assert a[0] == pytest.approx(1e-3, rel=1e-8)
+    assert rms(a - b) < 2e-3 * rms(b)  # 0.2 s, 0.8 periods of mode 1; measured 2.5e-4 (mesh and step)
+
+
+def test_flapwise_spin_up_is_refused():
+    beam = BEAM.with_plane("flapwise")
+    with pytest.raises(InputError, match="rotating at a constant rate"):
+        ExudynPlant(PlantSpec(beam=beam, spin=Spin(10.0, ramp_time=0.5)))
 
 
 def test_physics_step_must_divide_the_control_period():

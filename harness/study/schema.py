@@ -233,8 +233,14 @@ class Setup(Table):
     spin_table: tuple[tuple[float, float], ...] = ()  # normalised (t / spin_up, Omega / final)
 
     def text(self) -> str:
-        """Canonical JSON, empty for the defaults (the paper's beam, layout and design)."""
-        return "" if self == Setup() else msgspec.json.encode(self).decode()
+        """Canonical JSON of what the study sets (empty for the paper's beam, layout and design)."""
+        return "" if self == Setup() else msgspec.json.encode(_pruned(msgspec.to_builtins(self))).decode()
+
+
+def _pruned(table: dict) -> dict:
+    """The table without its empty sub-tables."""
+    pruned = {k: _pruned(v) if isinstance(v, dict) else v for k, v in table.items()}
+    return {k: v for k, v in pruned.items() if v != {}}
 
 
 @functools.lru_cache(maxsize=64)
@@ -285,8 +291,10 @@ class Study(Table):
         return values | ({"setup": text} if text else {})
 
     def plant_names(self) -> tuple[str, ...]:
-        """The plants validate runs (default: all)."""
-        return self.validate.plants or tuple(PLANTS)
+        """The plants validate runs (default: every plant that can model the study)."""
+        if self.validate.plants:
+            return self.validate.plants
+        return tuple(p for p in PLANTS if refusal(p, self.scenario(plant=p)) is None)
 
     def schemes(self) -> tuple[str, ...]:
         """The schemes validate runs (default: the paper's four)."""
@@ -340,10 +348,8 @@ def _message(error: msgspec.ValidationError | msgspec.DecodeError, data: dict | 
     """msgspec's "Expected ... - at `$.beam.length`" as "beam.length = -1: expected ...", with the
     allowed keys for an unknown one."""
     text = str(error)
-    match = re.fullmatch(r"(.*) - at `\$\.?(.*)`", text, re.S)
-    if not match:
-        return text
-    message, where = match.group(1), match.group(2)
+    match = re.fullmatch(r"(.*?)(?: - at `\$\.?(.*)`)?", text, re.S)
+    message, where = match.group(1), match.group(2) or ""
     unknown = re.fullmatch(r"Object contains unknown field `(.*)`", message)
     if unknown:
         table = _struct_at(Study, where)
@@ -429,6 +435,8 @@ def check_study(study: Study, where: str) -> None:
         role = "sensor" if str(error).startswith("sensor") else "actuator"
         raise InputError(f"{where}: {_layout_key(study, role)}: {error}") from None
     with _Key(where, "spin"):
+        study.scenario(initial="rest")
+    with _Key(where, "initial"):
         scenario = study.scenario()
     options = study.design.options()
     controlled = options.get("controlled", CONTROLLED_MODES)
@@ -448,9 +456,10 @@ def check_study(study: Study, where: str) -> None:
         for value in values:
             with _Key(where, f"validate.{key}" if getattr(study.validate, key) is not None else field):
                 study.scenario(**{field: value})
-    for plant in study.plant_names():
-        with _Key(where, "validate.plants" if study.validate.plants is not None else "plant"):
-            refuse_plant(plant, study.scenario(plant=plant))
+    for key, plants in (("plant", (scenario.plant,) if study.plant else ()), ("validate.plants", study.validate.plants or ())):
+        for plant in plants:
+            with _Key(where, key):
+                refuse_plant(plant, study.scenario(plant=plant))
     integrator = study.plants.mujoco.integrator
     if integrator is not None and "mujoco" in study.plant_names():
         from plants.mujoco_plant import INTEGRATORS
@@ -463,12 +472,20 @@ def _layout_key(study: Study, role: str) -> str:
     return f"layout.{role}s" if getattr(study.layout, f"{role}s") is not None else f"layout.{role}_nodes"
 
 
-def refuse_plant(plant: str, scenario) -> None:
-    """One line when a plant cannot model the scenario (before any run)."""
+def refusal(plant: str, scenario) -> str | None:
+    """Why a plant cannot model the scenario (None if it can); the plants refuse the same way."""
     spinning_up = scenario.spin_up > 0
     if plant == "modal" and spinning_up:
-        raise InputError("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
-                         "run the spin-up on the fe, exudyn or mujoco plant")
+        return ("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
+                "run the spin-up on the fe, exudyn or mujoco plant")
     if plant == "exudyn" and spinning_up and scenario.design_beam().plane == "flapwise":
-        raise InputError("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
-                         "so it cannot follow a spin-up; run it on the fe or mujoco plant")
+        return ("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
+                "so it cannot follow a spin-up; run it on the fe or mujoco plant")
+    return None
+
+
+def refuse_plant(plant: str, scenario) -> None:
+    """One line when a plant cannot model the scenario (before any run)."""
+    reason = refusal(plant, scenario)
+    if reason:
+        raise InputError(reason)

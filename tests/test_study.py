@@ -1,0 +1,215 @@
+"""Study files: the schema and its one-line errors, the paper's study against the defaults,
+spin profiles, the scenario a study makes, command-line overrides and sweeps on a study."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.closed_loop.runner import run_closed_loop
+from harness.closed_loop.scenario import Scenario
+from harness.study.schema import Setup, Study, load_study, parse_setup
+from plants.beam import Beam, InputError, Layout, Spin
+from tests.test_harness import harness_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDIES = sorted((ROOT / "studies").glob("*.toml"))
+
+
+def study_file(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: p.stem)
+def test_every_example_study_loads_and_makes_its_scenarios(path):
+    study = load_study(path)
+    assert study.name == path.stem
+    scenario = study.scenario()
+    hash(scenario)  # sweeps hash scenarios
+    for plant in study.plant_names():
+        for initial in study.initials():
+            assert study.scenario(plant=plant, initial=initial).plant_spec().beam == scenario.plant_spec().beam
+
+
+def test_paper_study_run_json_equals_the_default_run(tmp_path):
+    """The acceptance check as users run it: same summary to the last digit, apart from wall time."""
+    default = harness_cli("run", "--out", str(tmp_path), "--json")
+    paper = harness_cli("run", "studies/paper.toml", "--out", str(tmp_path), "--json")
+    assert default.returncode == 0 and paper.returncode == 0, default.stderr + paper.stderr
+    a, b = json.loads(default.stdout), json.loads(paper.stdout)
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b
+
+
+def test_paper_study_is_the_default_scenario_and_design():
+    study = load_study(ROOT / "studies" / "paper.toml")
+    s = study.scenario()
+    assert s.design_beam() == Beam() and s.layout() == Layout() and s.plant_spec() == Scenario().plant_spec()
+    assert dict(s.design_options()) == {"elements": 12, "plant_modes": 6, "controlled": 4, "input_weight": 1e-4,
+                                        "weighting": "kinetic", "observer": "placement", "observer_abscissa": -10.0}
+    assert study.schemes() == ("rotating", "nonrotating", "published", "off") and study.damping_ratios() == (0.0, 0.02)
+    a, b = (run_closed_loop(x) for x in (Scenario(duration=0.01), s.__class__(**{**s.key(), "duration": 0.01})))
+    np.testing.assert_array_equal(a.tip, b.tip)
+    np.testing.assert_array_equal(a.force, b.force)
+
+
+def test_long_beam_from_area_and_second_moment():
+    s = load_study(ROOT / "studies" / "long_beam_spin_up.toml").scenario()
+    beam = s.design_beam()
+    assert beam.length == 10.0
+    assert math.isclose(beam.EI, 68.952e9 * 8.2189e-9) and math.isclose(beam.EA, 68.952e9 * 7.2968e-5)
+    assert beam.rho_A == pytest.approx(2766.67 * 7.2968e-5)
+    spin = s.plant_spec().spin
+    assert spin.profile == "cycloidal" and spin.ramp_time == 15.0 and spin.omega == pytest.approx(6.0, rel=1e-14)
+    t = 4.0  # the issue's formula
+    assert spin.rate(t) == pytest.approx(6.0 / 15 * (t - 15 / (2 * math.pi) * math.sin(2 * math.pi * t / 15)), rel=1e-14)
+    assert s.layout().sensor_x == (10.0,) and s.plant_spec().divergence_bound == 5.0
+    assert s.plant_options() == {} and s.__class__(**{**s.key(), "plant": "exudyn"}).plant_options() == {"physics_step": 1e-3}
+
+
+def test_setup_travels_in_the_scenario_as_canonical_json():
+    study = load_study(ROOT / "studies" / "flapwise.toml")
+    s = study.scenario()
+    assert json.loads(s.setup) == {"beam": {"plane": "flapwise"}}
+    assert parse_setup(s.setup) == study.setup() and Setup().text() == ""
+    assert Scenario(**s.key()) == s and hash(Scenario(**s.key())) == hash(s)
+    with pytest.raises(InputError, match="scenario setup"):
+        Scenario(setup='{"beam": {"length": -1}}')
+
+
+def test_command_line_options_override_single_values(tmp_path):
+    out = harness_cli("run", "studies/flapwise.toml", "--plant", "modal", "--duration", "0.01", "--scheme", "off",
+                      "--out", str(tmp_path), "--json")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert (summary["plant"], summary["scheme"], summary["sim_s"], summary["initial"]) == ("modal", "off", 0.01,
+                                                                                            "tip-deflection:0.001L")
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("duration = [", "not valid TOML"),
+        ("[beam]\nlenght = 1.0", "beam.lenght: unknown key; allowed: length, youngs_modulus"),
+        ("colour = 'red'", "colour: unknown key"),
+        ("[beam]\nlength = 'long'", "beam.length = 'long': expected `float | null`, got `str`"),
+        ("[beam]\nlength = -1.0", "beam.length = -1.0: expected `float` > 0.0"),
+        ("duration = 0", "duration = 0: expected `float` > 0.0"),
+        ("[beam]\nplane = 'sideways'", "beam.plane = 'sideways': must be one of inplane, flapwise"),
+        ("[beam]\narea = 1e-4", "beam: give area and second_moment together"),
+        ("[beam]\narea = 1e-4\nsecond_moment = 1e-9\ndepth = 0.01", "beam: give area or depth, not both"),
+        ("[layout]\nsensors = [1.2]", "layout.sensors: sensor at x = 1.2 m lies outside the beam [0, 1] m"),
+        ("[layout]\nactuator_nodes = [14]", "layout.actuator_nodes: actuator node 14 is not a design-mesh node (1..13)"),
+        ("[layout]\nactuators = [0.7816793940313124]", "layout.actuators: mode 2 is uncontrollable"),
+        ("[layout]\nsensors = [0.7816793940313124]", "layout.sensors: mode 2 is unobservable"),
+        ("[layout]\nactuators = []", "layout: at least one actuator is needed"),
+        ("scheme = 'magic'", "scheme = 'magic': must be one of rotating, nonrotating, published, off, scheduled"),
+        ("[validate]\nplants = ['fe', 'ansys']", "validate.plants[1] = 'ansys': must be one of fe, modal, exudyn, mujoco"),
+        ("[spin]\neta = 3\nrpm = 1600", "spin: give one of eta, rpm, omega, got eta and rpm"),
+        ("[spin]\nprofile = 'quintic'", "spin: a quintic spin-up needs ramp_time > 0 s"),
+        ("[spin]\nprofile = 'table'\ntable = [[0, 0], [0, 5]]", "spin: table needs two or more [t, Omega] points"),
+        ("[spin]\nprofile = 'table'\ntable = [[0, 0], [1, 5, 7]]", "spin.table[1] = [1, 5, 7]: expected `array` of length 2"),
+        ("[design]\ncontrolled_modes = 7", "design.controlled_modes: 7 controlled modes, but the design model has 6"),
+        ("control_rate = 1000", "control_rate: control period 0.001 s (Nyquist 500 Hz) is too slow for controlled mode 3"),
+        ("initial = 'tip-deflection:0.9L'", "initial: initial condition must be"),
+        ("[validate]\ninitials = ['mode:9']", "validate.initials: initial condition must be"),
+        ("[spin]\nprofile = 'quintic'\nramp_time = 0.1\n[validate]\nplants = ['fe', 'modal']",
+         "validate.plants: the modal plant holds the modes of one spin rate"),
+        ("[beam]\nplane = 'flapwise'\n[spin]\nprofile = 'quintic'\nramp_time = 0.1\n[validate]\nplants = ['exudyn']",
+         "validate.plants: the exudyn plant's flapwise model is written in the frame rotating at a constant rate"),
+        ("[plants.mujoco]\nintegrator = 'leapfrog'", "plants.mujoco.integrator = 'leapfrog': must be one of Euler"),
+        ("[design]\nschedule_points = 1", "design.schedule_points = 1: expected `int` >= 2"),
+    ],
+)
+def test_bad_study_is_one_line_naming_the_key(text, message, tmp_path):
+    path = study_file(tmp_path, text)
+    with pytest.raises(InputError) as caught:
+        load_study(path)
+    assert message in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
+    assert str(caught.value).startswith(str(path))
+
+
+@pytest.mark.parametrize("text", ["[beam]\nlength = -1.0", "[layout]\nactuators = [0.7816793940313124]", "x = ["])
+def test_bad_study_on_the_command_line_exits_2(text, tmp_path):
+    path = study_file(tmp_path, text)
+    for command in ("run", "validate"):
+        out = harness_cli(command, str(path), "--out", str(tmp_path))
+        lines = [line for line in out.stderr.splitlines() if line.strip()]
+        assert out.returncode == 2 and len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+
+
+def test_missing_study_file(tmp_path):
+    out = harness_cli("run", str(tmp_path / "nowhere.toml"))
+    assert out.returncode == 2 and "cannot be read" in out.stderr
+
+
+def test_table_profile_is_normalised_and_scales_with_eta_and_ramp(tmp_path):
+    study = load_study(study_file(tmp_path, "[spin]\nprofile = 'table'\ntable = [[0, 10], [0.5, 60], [2, 100]]\n"))
+    s = study.scenario()
+    spin = s.plant_spec().spin
+    assert s.spin_up == 2.0 and spin.omega == pytest.approx(100.0)
+    for t, rate in ((0.0, 10.0), (0.25, 35.0), (0.5, 60.0), (1.25, 80.0), (2.0, 100.0), (3.0, 100.0)):
+        assert spin.rate(t) == pytest.approx(rate)
+    faster = study.scenario(spin_up=1.0).plant_spec().spin  # an override keeps the shape
+    assert faster.rate(0.125) == pytest.approx(35.0)
+
+
+def test_rpm_and_omega_give_the_same_eta(tmp_path):
+    by_rpm = load_study(study_file(tmp_path, "[spin]\nrpm = 1600")).scenario()
+    by_omega = load_study(study_file(tmp_path, f"[spin]\nomega = {1600 * 2 * math.pi / 60!r}")).scenario()
+    assert by_rpm.eta == pytest.approx(by_omega.eta, rel=1e-15) and by_rpm.design_spin().omega == pytest.approx(167.5516, rel=1e-6)
+
+
+@pytest.mark.parametrize("profile", ["quintic", "cycloidal", "table"])
+def test_spin_profiles_integrate_and_differentiate_consistently(profile):
+    table = ((0.0, 0.2), (0.3, 0.9), (0.7, 0.5), (1.0, 1.0)) if profile == "table" else ()
+    spin = Spin(5.0, 2.0, profile, table)
+    t = np.linspace(0.0, 3.0, 30001)
+    rate = np.array([spin.rate(x) for x in t])
+    angle = np.array([spin.angle(x) for x in t])
+    trapezoid = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+    np.testing.assert_allclose(angle, trapezoid, atol=1e-6)
+    inner = (t > 0.01) & (t < 1.99) & ~np.isin(np.round(t, 6), [0.6, 1.4])
+    slope = np.gradient(rate, t)
+    accel = np.array([spin.acceleration(x) for x in t])
+    assert np.max(np.abs(slope - accel)[inner][1:-1]) < 1e-3 * np.max(np.abs(accel))
+    assert spin.rate(2.0) == 5.0 and spin.rate(2.5) == 5.0 and spin.acceleration(2.5) == 0.0
+
+
+def test_symbolic_spin_profile_is_the_float_one():
+    """Exudyn's hub drive evaluates the same formulas in C++: its symbolic expressions agree."""
+    exu = pytest.importorskip("exudyn")
+    from plants.exudyn_plant import _Symbolic
+
+    for spin in (Spin(5.0, 2.0, "cycloidal"), Spin(5.0, 2.0, "table", ((0.0, 0.2), (0.5, 0.9), (1.0, 1.0)))):
+        t = exu.symbolic.Real("t", 0.0)  # a named variable: its value is read when evaluated
+        angle, rate = spin.angle(t, _Symbolic), spin.rate(t, _Symbolic)
+        for value in (0.0, 0.3, 1.1, 2.0, 2.7):
+            t.SetValue(value)
+            assert angle.Evaluate() == pytest.approx(spin.angle(value), rel=1e-13, abs=1e-15)
+            assert rate.Evaluate() == pytest.approx(spin.rate(value), rel=1e-13, abs=1e-15)
+
+
+def test_default_study_object_is_the_default_scenario():
+    assert Study().scenario() == Scenario()
+
+
+def test_sweep_base_names_a_study(tmp_path):
+    from harness.sweep.spec import load_sweep
+
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'[base]\nstudy = "{ROOT / "studies" / "flapwise.toml"}"\nduration = 0.01\n'
+                     '[simulate.grid]\nscheme = ["rotating", "off"]\n')
+    spec = load_sweep(sweep)
+    scenarios = [p.scenario for p in spec.points]
+    assert {s.scheme for s in scenarios} == {"rotating", "off"}
+    assert all(s.design_beam().plane == "flapwise" and s.duration == 0.01 for s in scenarios)
+    assert len({p.key for p in spec.points}) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[base]\nstudy = "missing.toml"\n[simulate.grid]\neta = [1.0]\n')
+    with pytest.raises(InputError, match="cannot be read"):
+        load_sweep(bad)
