@@ -17,7 +17,7 @@ from scipy import linalg
 from plants import hermite
 from plants.beam import DESIGN_ELEMENTS, InputError, Layout
 from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
-from plants.linear import LinearPlant
+from plants.linear import LinearPlant, zoh
 from plants.modal import ModalModel, modal_model
 from plants.protocol import Impulse, InitialCondition, ModalDisplacement, PlantSpec, TipDeflection, TipLoad, check_finite, mode_table
 
@@ -118,9 +118,9 @@ class _SpinUpIntegrator:
     integrated exactly (its zero-order hold Phi, Gamma and the phi-functions, one augmented matrix
     exponential, cached), N = dA(t) x + c(t) by the second-order exponential Runge-Kutta step
     (ETD2RK, Cox and Matthews 2002). dA holds only spin-rate terms (|dA| h ~ Omega h << 1), so the
-    stiff mesh modes cost nothing, the step is explicit (a few matrix-vector products), and after
-    the ramp N is constant and the step is the constant-spin plant's exact ZOH plus the
-    centrifugal load. Measured on the 0.1 s quintic ramp at eta = 3 against a 32-substep
+    stiff mesh modes cost nothing and the step is explicit (a few matrix-vector products); after
+    the ramp the step is the constant-spin plant's own exact ZOH about the stretched equilibrium.
+    Measured on the 0.1 s quintic ramp at eta = 3 (24 elements, 20 kHz) against a 32-substep
     Newmark reference: 4e-5 of the peak tip deflection with one substep per control period,
     1e-5 with two (second order)."""
 
@@ -155,10 +155,11 @@ class _SpinUpIntegrator:
         self.u_terms = np.vstack([self.skew, solve(pieces.K_spin)])  # both act on e, in one product
         self.load_centrifugal, self.load_euler = solve(f_centrifugal), solve(f_euler)
         self.final = spec.spin.omega
-        self.Phi, self.E1, self.E2 = _phi_functions(plant.A, self.h)
+        _, self.E1, self.E2 = _phi_functions(plant.A, self.h)
         self.E1, self.E2 = self.E1[:, :n], self.E2[:, :n]  # N has velocity rows only
-        self.Gamma = self.E1 @ plant.B[:n]
-        self.steady = self.E1 @ (self.final**2 * self.load_centrifugal)  # E1 N once the spin is constant
+        # e^{A_f h} and the held force's column: the constant-spin plant's own exact ZOH
+        self.Phi, self.Gamma = (plant.Phi, plant.Gamma) if substeps == 1 else zoh(plant.A, plant.B, self.h)
+        self.equilibrium = np.concatenate([np.zeros(n), self.static(self.final, np.zeros(n))])  # stretched, at rest
 
     def static(self, omega: float, load: np.ndarray) -> np.ndarray:
         """Displacement of the beam spinning steadily at omega under the nodal load (centrifugal
@@ -177,8 +178,8 @@ class _SpinUpIntegrator:
         forced = self.Gamma @ force
         for k in range(self.substeps):
             start = t + k * self.h
-            if start >= self.spin.ramp_time:  # constant spin: dA = 0 and N is the centrifugal load
-                x = self.Phi @ x + forced + self.steady
+            if start >= self.spin.ramp_time:  # constant spin: the exact ZOH about the stretched equilibrium
+                x = self.equilibrium + self.Phi @ (x - self.equilibrium) + forced
                 continue
             N = self._N(x, start)
             a = self.Phi @ x + forced + self.E1 @ N

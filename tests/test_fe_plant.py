@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from plants.beam import Beam, Spin
+from plants.beam import Beam, InputError, Spin
 from plants.fe_plant import FEPlant, ModalPlant
 from plants.linear import zoh
-from plants.protocol import Impulse, ModalDisplacement, PlantSpec, TipLoad
+from plants.protocol import Impulse, ModalDisplacement, PlantSpec, TipDeflection, TipLoad
 
 BEAM = Beam()
 SPIN = Spin(3 * BEAM.frequency_scale)
@@ -122,3 +122,69 @@ def test_spin_up_path_reaches_the_constant_spin_equilibrium():
     static = linalg.solve(plant.fe.K, plant._spinup.f_centrifugal * SPIN.omega**2)
     u_tip = plant.fe.u_dofs[-1]
     assert plant.state[n + u_tip] == pytest.approx(static[u_tip], rel=0.05)
+
+
+def spin_up_tip(spec: PlantSpec, steps: int, substeps: int, force: float = 0.0) -> np.ndarray:
+    plant = FEPlant(spec, elements=6, spinup_substeps=substeps)
+    plant.reset(TipLoad(0.0))
+    return np.array([plant.step(np.array([force if k > steps // 3 else 0.0]))[0][0] for k in range(steps)])
+
+
+def test_spin_up_integrator_is_second_order_and_exact_after_the_ramp():
+    """Against 16 substeps per period: halving the step quarters the error; after the ramp the
+    step is the constant-spin plant's exact ZOH plus the centrifugal load."""
+    spec = PlantSpec(spin=Spin(SPIN.omega, ramp_time=0.1), damping_ratio=0.02, control_period=1e-4)
+    reference = spin_up_tip(spec, 1200, 16, force=20.0)
+    errors = [np.abs(spin_up_tip(spec, 1200, n, force=20.0) - reference).max() for n in (1, 2)]
+    print(f"max error, 1 and 2 substeps: {errors[0] / np.abs(reference).max():.2e}, {errors[1] / np.abs(reference).max():.2e}")
+    assert 3.2 < errors[0] / errors[1] < 4.8
+    assert errors[0] < 1e-3 * np.abs(reference).max()
+    plant = FEPlant(spec, elements=6)
+    plant.reset(TipLoad(0.0))
+    for _ in range(1020):  # past the ramp
+        plant.step(np.zeros(1))
+    x = plant.state.copy()
+    plant.step(np.array([3.0]))
+    stretch = plant._spinup.static(SPIN.omega, np.zeros(plant.fe.size))
+    equilibrium = np.concatenate([np.zeros(plant.fe.size), stretch])
+    np.testing.assert_array_equal(plant.state, equilibrium + plant.Phi @ (x - equilibrium) + plant.Gamma @ np.array([3.0]))
+
+
+def test_flapwise_spin_up_has_no_euler_force():
+    """The Euler force acts in the plane of rotation: a flapwise spin-up from rest only stretches
+    the beam, its flap deflection stays zero."""
+    beam = Beam(plane="flapwise")
+    spec = PlantSpec(beam=beam, spin=Spin(3 * beam.frequency_scale, ramp_time=0.05), control_period=2e-4)
+    tip = spin_up_tip(spec, 400, 1)
+    assert np.abs(tip).max() == 0.0
+    inplane = spin_up_tip(PlantSpec(spin=Spin(3 * BEAM.frequency_scale, ramp_time=0.05), control_period=2e-4), 400, 1)
+    assert np.abs(inplane).max() > 1e-3
+
+
+def test_spin_up_from_a_table_starts_on_its_first_rate_equilibrium():
+    spin = Spin(SPIN.omega, ramp_time=0.1, profile="table", table=((0.0, 0.5), (1.0, 1.0)))
+    plant = FEPlant(PlantSpec(spin=spin), elements=6)
+    plant.reset(TipLoad(0.0))
+    start = plant.state.copy()
+    steady = FEPlant(PlantSpec(spin=Spin(0.5 * SPIN.omega)), elements=6)
+    u_tip = plant.fe.u_dofs[-1]
+    n = plant.fe.size
+    expected = linalg.solve(steady.fe.K, plant._spinup.f_centrifugal * (0.5 * SPIN.omega) ** 2)
+    assert start[n + u_tip] == pytest.approx(expected[u_tip], rel=1e-9)
+    assert np.all(start[:n] == 0.0)
+
+
+def test_modal_plant_refuses_a_spin_up():
+    with pytest.raises(InputError, match="cannot follow a spin-up"):
+        ModalPlant(PlantSpec(spin=Spin(SPIN.omega, ramp_time=0.1)))
+
+
+@pytest.mark.parametrize("cls", [FEPlant, ModalPlant])
+@pytest.mark.parametrize("deflection", [1e-3, -0.2])
+def test_tip_deflection_start(cls, deflection):
+    """The start holds the tip at the asked deflection; the linear plants' force is linear in it."""
+    plant = cls(PlantSpec(spin=SPIN))
+    plant.reset(TipDeflection(deflection))
+    assert plant.tip_deflection(plant.state) == pytest.approx(deflection, rel=1e-9)
+    np.testing.assert_allclose(plant.state, plant.initial_state(TipLoad(1.0)) * deflection / plant.tip_deflection(
+        plant.initial_state(TipLoad(1.0))), rtol=1e-9, atol=1e-15)
