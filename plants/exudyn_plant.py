@@ -62,6 +62,7 @@ from plants.protocol import (
     TipLoad,
     check_finite,
     mode_table,
+    start_info,
     substeps_per_period,
     tip_force_for,
 )
@@ -425,8 +426,8 @@ class ExudynPlant:
             mbs.SetLoadParameter(load, "loadVectorUserFunction", self._user_functions[-1])
             self._forces.append(force)
 
-    def _initial_state(self, initial: InitialCondition) -> tuple[np.ndarray, np.ndarray]:
-        """Absolute ANCF coordinates and their rates in the rotating frame at t = 0."""
+    def _initial_state(self, initial: InitialCondition) -> tuple[np.ndarray, np.ndarray, float]:
+        """Absolute ANCF coordinates and their rates in the rotating frame at t = 0, and the tip force."""
         beam, omega0 = self.spec.beam, self.spec.spin.rate(0.0)
         tip_force = float(initial.force) if isinstance(initial, TipLoad) else 0.0
         if isinstance(initial, TipDeflection):  # y of the tip node in its own (geometrically exact) static solution
@@ -450,13 +451,13 @@ class ExudynPlant:
             rates[free] = np.linalg.solve(mass[np.ix_(free, free)], load[free])
         elif not isinstance(initial, (TipLoad, TipDeflection)):
             raise InputError(f"unknown initial condition {initial!r}")
-        return q, rates
+        return q, rates, tip_force
 
     def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
         """Steady spinning state plus ``initial``; the plant is deterministic, ``seed`` is unused."""
         if self._mbs is None:
             raise RuntimeError("the exudyn plant is closed")
-        q_rot, rates_rot = self._initial_state(initial)
+        q_rot, rates_rot, tip_force = self._initial_state(initial)
         omega0 = self.spec.spin.rate(0.0)
         sd = self._mbs.systemData
         q, v = np.zeros(sd.ODE2Size()), np.zeros(sd.ODE2Size())
@@ -473,7 +474,8 @@ class ExudynPlant:
         self._steps = 0
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._run(lambda: self._solver.InitializeSolver(self._mbs, self._settings), 0.0)
-        return self._sensor_map @ self._rotating_field()[0], {"time": 0.0}
+        static = isinstance(initial, (TipLoad, TipDeflection))
+        return self._sensor_map @ self._rotating_field()[0], start_info(tip_force if static else None)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         """Advance one control period with the actuator forces [N] held constant."""

@@ -17,6 +17,7 @@ from plants.protocol import (
     TipDeflection,
     TipLoad,
     check_finite,
+    start_info,
     tip_force_for,
 )
 
@@ -64,15 +65,21 @@ class LinearPlant:
             return self._load(initial.x) * initial.impulse
         if isinstance(initial, ModalDisplacement):
             return self._from_field(np.asarray(initial.shape, float))
-        if isinstance(initial, TipDeflection):  # the tip load that gives it, by the plant's own static solution
-            force = tip_force_for(lambda f: self.tip_deflection(self.initial_state(TipLoad(f))), initial.deflection, self.name)
-            return self.initial_state(TipLoad(force))
+        if isinstance(initial, TipDeflection):
+            return self.initial_state(TipLoad(self.start_force(initial)))
         raise TypeError(f"unknown initial condition {initial!r}")
+
+    def start_force(self, initial: InitialCondition) -> float | None:
+        """The tip force holding a static start [N] (for a tip deflection, by the plant's own static
+        solution); None for the other starts."""
+        if isinstance(initial, TipDeflection):
+            return tip_force_for(lambda f: self.tip_deflection(self.initial_state(TipLoad(f))), initial.deflection, self.name)
+        return float(initial.force) if isinstance(initial, TipLoad) else None
 
     def reset(self, initial: InitialCondition, *, seed: int | None = None) -> tuple[np.ndarray, dict]:
         self.state = self.initial_state(initial)
         self.steps_taken = 0
-        return self.C @ self.state, {"time": 0.0}
+        return self.C @ self.state, start_info(self.start_force(initial))
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         self.state = self.Phi @ self.state + self.Gamma @ force

@@ -51,6 +51,7 @@ from plants.protocol import (
     TipLoad,
     check_finite,
     mode_table,
+    start_info,
     substeps_per_period,
     tip_force_for,
 )
@@ -339,8 +340,10 @@ class MuJoCoPlant:
         self._steps = 0
         omega0 = self.spec.spin.rate(0.0)
         zero = np.zeros(m.nv - 1)
+        force = None
         if isinstance(initial, TipLoad):
-            qpos, qvel = self._static_deflection(initial.force, omega0), zero
+            force = float(initial.force)
+            qpos, qvel = self._static_deflection(force, omega0), zero
         elif isinstance(initial, TipDeflection):  # the tip force from the chain's own static balance
             tip = self.chain.levers(np.array([self.chain.length]))[0]
             force = tip_force_for(lambda f: float(tip @ np.sin(np.cumsum(self._static_deflection(f, omega0)))),
@@ -358,7 +361,7 @@ class MuJoCoPlant:
         # MuJoCo prints, and writes MUJOCO_LOG.TXT, only on a warning's first occurrence:
         # counting each once here keeps the log out of the working directory; _check sees > 1.
         self._warning_count[_BAD_STATE] = 1
-        return self._measure(), {"time": 0.0}
+        return self._measure(), start_info(force)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         """Advance one control period with the actuator forces held (zero-order hold)."""

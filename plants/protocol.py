@@ -6,8 +6,9 @@ A plant is constructed from a :class:`PlantSpec` (beam, spin, control period, da
 (zero-order hold), applied perpendicular to the undeformed beam in the rotating frame.
 Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` holds the
 transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
-``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
-at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
+``{"time": t}`` (reset's also ``"tip_force"`` [N] for a static start). ``nodal_field()``
+reports the transverse displacement, slope and their rates at the design-mesh nodes
+(``spec.layout.field_x``) in the rotating frame, for modal projection.
 ``linearise()`` returns the plant's own linear model about its spinning steady state (or None
 for a plant that has none), from which the harness takes its stability verdict.
 """
@@ -97,6 +98,11 @@ InitialCondition = TipLoad | TipDeflection | ModalDisplacement | Impulse
 TIP_FORCE_TOLERANCE = 1e-10  # relative tip-deflection error at which tip_force_for stops
 
 
+def start_info(tip_force: float | None) -> dict:
+    """reset()'s info: the time, and the tip force [N] holding a static start."""
+    return {"time": 0.0} if tip_force is None else {"time": 0.0, "tip_force": tip_force}
+
+
 def tip_force_for(deflection_under, target: float, plant: str) -> float:
     """The transverse tip force whose static tip deflection, ``deflection_under(force)`` from the
     plant's own static solution, is ``target`` [m]: secant iteration from the linear estimate."""
@@ -110,7 +116,7 @@ def tip_force_for(deflection_under, target: float, plant: str) -> float:
         f0, f1 = f1, f1 + (target - y1) * (f1 - f0) / (y1 - y0)
         y0, y1 = y1, deflection_under(f1)
         if abs(y1 - target) <= TIP_FORCE_TOLERANCE * abs(target):
-            return f1
+            return float(f1)
     raise PlantDiverged(plant, 0.0, f"no static tip force found for a tip deflection of {target:g} m (reached {y1:g} m)")
 
 

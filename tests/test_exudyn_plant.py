@@ -237,3 +237,21 @@ def test_ctrl_c_inside_the_solver_reaches_the_harness_as_keyboard_interrupt():
 
     with pytest.raises(KeyboardInterrupt):
         plant._run(interrupted_solve, 0.0)
+
+
+@pytest.mark.parametrize("deflection", [1e-3, 0.2])
+def test_tip_deflection_start_is_geometrically_exact(deflection):
+    """The start holds the tip where asked; the tip force it needs is the linear FE plant's at
+    1 mm (0.05 %) and departs from it by 4 % at 20 % of the length: geometric stiffening, which
+    the linear plant lacks (the amplitude studies rest on this difference)."""
+    from plants.protocol import tip_force_for
+    from plants.exudyn_plant import _static_state
+
+    spec = PlantSpec(spin=SPIN)
+    y, _ = ExudynPlant(spec).reset(TipDeflection(deflection))
+    assert y[0] == pytest.approx(deflection, rel=1e-8)
+    fe = FEPlant(spec)
+    linear = deflection / fe.tip_deflection(fe.initial_state(TipLoad(1.0)))
+    force = tip_force_for(lambda f: _static_state(BEAM, SPIN.omega, 12, f)[-3], deflection, "exudyn")
+    departure = force / linear - 1
+    assert abs(departure) < 1e-3 if deflection < 0.01 else 0.02 < departure < 0.08

@@ -235,3 +235,22 @@ def test_divergence_raises_with_time_and_writes_no_log(tmp_path, monkeypatch):
     assert 0 < caught.value.time <= 200 * plant.spec.control_period
     assert caught.value.time == pytest.approx(plant.time)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+@pytest.mark.parametrize("deflection", [1e-3, 0.2])
+def test_tip_deflection_start_is_geometrically_exact(deflection):
+    """As for Exudyn: the tip where asked; the force the chain's own static balance needs departs
+    from the linear FE plant's by 0.15 % at 1 mm (the N = 24 discretisation) and 4 % at 20 %."""
+    from plants.fe_plant import FEPlant
+    from plants.protocol import TipDeflection, tip_force_for
+
+    plant = MuJoCoPlant(spec_at(3.0))
+    y, _ = plant.reset(TipDeflection(deflection))
+    assert y[0] == pytest.approx(deflection, rel=1e-8)
+    fe = FEPlant(spec_at(3.0))
+    linear = deflection / fe.tip_deflection(fe.initial_state(TipLoad(1.0)))
+    tip = plant.chain.levers(np.array([BEAM.length]))[0]
+    omega = plant.spec.spin.omega
+    force = tip_force_for(lambda f: float(tip @ np.sin(np.cumsum(plant._static_deflection(f, omega)))), deflection, "mujoco")
+    departure = force / linear - 1
+    assert abs(departure) < 3e-3 if deflection < 0.01 else 0.02 < departure < 0.08

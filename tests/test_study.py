@@ -213,3 +213,83 @@ def test_sweep_base_names_a_study(tmp_path):
     bad.write_text('[base]\nstudy = "missing.toml"\n[simulate.grid]\neta = [1.0]\n')
     with pytest.raises(InputError, match="cannot be read"):
         load_sweep(bad)
+
+
+def validate_study(tmp_path: Path, text: str, *args: str) -> tuple[dict, str]:
+    path = study_file(tmp_path, text)
+    out = tmp_path / "out"
+    done = harness_cli("validate", str(path), "--out", str(out), *args)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return json.loads((out / "validation.json").read_text()), (out / "report.md").read_text()
+
+
+@pytest.mark.crosssim
+def test_validate_a_spin_up_study_on_every_plant(tmp_path):
+    """The CI form of `validate studies/spin_up.toml`: a short, slow-spin ramp, two schemes."""
+    payload, report = validate_study(tmp_path, """
+        initial = "rest"
+        duration = 0.05
+        [spin]
+        eta = 0.3
+        profile = "quintic"
+        ramp_time = 0.03
+        [validate]
+        plants = ["fe", "exudyn", "mujoco"]
+        schemes = ["off", "scheduled"]
+        damping_ratios = [0.02]
+        """.replace("        ", ""))
+    rows = payload["spin_up"]["rows"]
+    assert {(r["plant"], r["scheme"]) for r in rows} == {(p, s) for p in ("fe", "exudyn", "mujoco") for s in ("off", "scheduled")}
+    for r in rows:
+        assert r["tip_rms_during"] > 0 and r["tip_rms_after"] > 0 and r["stable"]
+        assert abs(r["during_vs_fe"]) < 0.05  # the quasi-static lag: the plants agree on it
+    assert len(payload["spin_up"]["rates"]) == 21 and all(max(f["abscissa"]) < 0 for f in payload["spin_up"]["frozen_abscissa"])
+    assert "## Spin-up: schemes during and after the ramp" in report and "scheduled" in report
+    assert {c["check"] for c in payload["agreement"]} >= {"scheduled zeta=0.02 tip-RMS ratio - 1"}
+    assert (tmp_path / "out" / "spin_up_abscissa.png").stat().st_size > 1000
+
+
+@pytest.mark.crosssim
+def test_validate_large_deflections_shows_the_plants_part_from_fe(tmp_path):
+    """The CI form of `validate studies/large_deflection.toml`: 1 % and 20 % starts, 0.05 s."""
+    payload, report = validate_study(tmp_path, """
+        initial = "tip-deflection:0.01L"
+        duration = 0.05
+        [validate]
+        plants = ["fe", "exudyn", "mujoco"]
+        schemes = ["off", "rotating"]
+        damping_ratios = [0.02]
+        initials = ["tip-deflection:0.01L", "tip-deflection:0.2L"]
+        saturations = ["none", 50.0]
+        """.replace("        ", ""))
+    rows = payload["amplitudes"]["rows"]
+    for plant in ("exudyn", "mujoco"):
+        off = {r["amplitude"]: r for r in rows if r["plant"] == plant and r["scheme"] == "off"}
+        assert sorted(off) == pytest.approx([0.01, 0.2])
+        small, large = off[min(off)], off[max(off)]
+        # geometric stiffening: the force holding the start departs from the linear plant's (measured
+        # 0.04 / 0.16 % at 1 %, 4.1 / 4.3 % at 20 % for exudyn / mujoco)
+        assert abs(small["start_force_vs_fe"]) < 0.005 and 0.02 < large["start_force_vs_fe"] < 0.08
+    saturated = [r for r in rows if r["saturation"] == 50.0]
+    assert saturated and all(r["peak_force"] <= 50.0 + 1e-9 for r in saturated)
+    thresholds = payload["amplitudes"]["thresholds"]
+    assert {t["plant"] for t in thresholds} == {"exudyn", "mujoco"} and all("passes_0.01" in t for t in thresholds)
+    assert "passes 1%" in report and "Large deflections" in report
+
+
+@pytest.mark.crosssim
+def test_validate_a_flapwise_study_compares_frequencies_with_fe_flapwise(tmp_path):
+    payload, report = validate_study(tmp_path, """
+        initial = "tip-deflection:0.001L"
+        duration = 0.02
+        [beam]
+        plane = "flapwise"
+        [validate]
+        plants = ["fe", "modal", "exudyn", "mujoco"]
+        schemes = ["rotating"]
+        damping_ratios = [0.02]
+        """.replace("        ", ""))
+    assert payload["frequencies"]["fe"][0] == pytest.approx(4.7973, abs=2e-4)
+    lam = [c for c in payload["agreement"] if c["check"].startswith("lambda")]
+    assert {c["plant"] for c in lam} == {"modal", "exudyn", "mujoco"} and all(c["pass"] for c in lam), lam
+    assert "flapwise bending" in report

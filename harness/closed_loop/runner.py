@@ -55,9 +55,10 @@ class RunResult:
         finished = self.diverged is None and not self.interrupted
         if self.spectral_abscissa is not None:
             stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
-        else:  # nonlinear plants: the vibration energy must not grow over the run
-            energy = self.vibration_energy
-            stable = finished and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
+        else:  # nonlinear plants: the vibration energy must not grow over the run (after a spin-up's ramp)
+            energy = self.vibration_energy[self.time > self.scenario.spin_up] if self.scenario.spin_up else self.vibration_energy
+            window = max(1, len(energy) // 10)
+            stable = finished and energy.size > 0 and np.mean(energy[-window:]) <= ENERGY_GROWTH * np.mean(energy[:window])
         s = self.scenario
         return {
             "plant": s.plant,

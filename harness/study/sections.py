@@ -24,6 +24,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossing amplitude is reported
+# departures from the FE plant against the start amplitude: every scheme's tip RMS and, for the
+# open loop, the mode-1 frequency and the tip force holding the start (geometric stiffening)
+METRICS = ("tip_rms_vs_fe", "frequency_vs_fe", "start_force_vs_fe")
 PATH_POINTS = 21  # frozen-spin rates along a spin-up profile
 REFERENCE = "fe"
 
@@ -202,8 +205,9 @@ def mode1_frequency(result) -> float:
 
 
 def crossing(amplitudes: list[float], departures: list[float], level: float) -> str:
-    """The amplitude where |departure| first passes ``level``, interpolated linearly between the
-    measured amplitudes; or where it lies outside them."""
+    """The amplitude where |departure| first passes ``level``: interpolated between the measured
+    amplitudes as a power law (the departures of a geometric nonlinearity grow as a power of the
+    amplitude); beyond them, extrapolated from the last two when they grow, and said so."""
     values = [abs(v) for v in departures]
     for i, (a, v) in enumerate(zip(amplitudes, values)):
         if not math.isfinite(v):
@@ -211,9 +215,18 @@ def crossing(amplitudes: list[float], departures: list[float], level: float) -> 
         if v >= level:
             if i == 0:
                 return f"<= {a:g} (already at the smallest)"
-            a0, v0 = amplitudes[i - 1], values[i - 1]
-            return f"{a0 + (level - v0) * (a - a0) / (v - v0):.3g}"
+            return f"{_power_law(amplitudes[i - 1], values[i - 1], a, v, level):.3g}"
+    if len(values) >= 2 and values[-2] > 0 and values[-1] > 1.5 * values[-2]:
+        estimate = _power_law(amplitudes[-2], values[-2], amplitudes[-1], values[-1], level)
+        return f"> {amplitudes[-1]:g} (extrapolated {estimate:.2g})"
     return f"> {amplitudes[-1]:g} (not reached)"
+
+
+def _power_law(a0: float, v0: float, a1: float, v1: float, level: float) -> float:
+    """Amplitude where v = level on the power law through (a0, v0) and (a1, v1) (linear if v0 = 0)."""
+    if v0 <= 0 or v1 <= v0:
+        return a0 + (level - v0) * (a1 - a0) / (v1 - v0)
+    return a1 * (level / v1) ** (math.log(a1 / a0) / math.log(v1 / v0))
 
 
 def amplitude_section(study, plants: list[str], duration: float, out: Path, results: dict, progress=None) -> tuple[str, dict]:
@@ -225,6 +238,7 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
     initials, saturations = study.initials(), study.saturations()
     schemes = list(study.schemes())
     runs: dict = {}
+    forces: dict = {}  # the tip force holding each start, by each plant's own static solution
     for plant_name in plants:
         for initial in initials:
             base = study.scenario(plant=plant_name, damping=damping, duration=duration, initial=initial)
@@ -232,12 +246,17 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                 plant = make_plant(plant_name, base.plant_spec(), **base.plant_options())
             except PlantUnavailable:
                 break
+            forces[(plant_name, initial)] = plant.reset(base.initial_condition())[1].get("tip_force")
             energy = energy_basis(base)
             for saturation in saturations:
                 for scheme in schemes:
                     if scheme == "off" and saturation is not None:
                         continue  # no force to saturate: the unsaturated run stands for it
                     scenario = replace(base, scheme=scheme, saturation=saturation)
+                    done = results.get((plant_name, scheme, damping))
+                    if done is not None and done.scenario == scenario:  # the standard validation ran it
+                        runs[(plant_name, initial, saturation, scheme)] = done
+                        continue
                     result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy)
                     runs[(plant_name, initial, saturation, scheme)] = result
                     if progress is not None:
@@ -257,6 +276,8 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
     for plant_name in plants:
         for saturation in saturations:
             for scheme in schemes:
+                if scheme == "off" and saturation is not None:
+                    continue  # no force to saturate: its unsaturated rows stand for it
                 series = []
                 for initial, amplitude in zip(initials, amplitudes):
                     mine = runs.get((plant_name, initial, saturation, scheme)) or runs.get((plant_name, initial, None, scheme))
@@ -268,14 +289,18 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                            "scheme": scheme, "stable": summary["stable"], "diverged": summary["diverged"],
                            "tip_rms": _rms(mine.tip), "peak_force": summary["peak_force"],
                            "tip_rms_vs_fe": None if ref is None else _rms(mine.tip) / _rms(ref.tip) - 1,
-                           "frequency_vs_fe": None}
+                           "waveform_vs_fe": None if ref is None else _rms(mine.tip - ref.tip) / _rms(ref.tip),
+                           "frequency_vs_fe": None, "start_force_vs_fe": None}
                     if scheme == "off" and ref is not None:
                         row["frequency_vs_fe"] = mode1_frequency(mine) / mode1_frequency(ref) - 1
+                        mine_f, ref_f = forces.get((plant_name, initial)), forces.get((REFERENCE, initial))
+                        if mine_f is not None and ref_f:
+                            row["start_force_vs_fe"] = mine_f / ref_f - 1
                     rows.append(row)
                     series.append(row)
-                if plant_name == REFERENCE or not series or (scheme == "off" and saturation is not None):
+                if plant_name == REFERENCE or not series:
                     continue
-                for metric in ("tip_rms_vs_fe", "frequency_vs_fe"):
+                for metric in METRICS:
                     values = [r[metric] for r in series if r[metric] is not None]
                     if len(values) == len(series):
                         thresholds.append({"plant": plant_name, "scheme": scheme, "saturation": saturation, "metric": metric,
@@ -286,15 +311,27 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
              f"Starts {', '.join(initials)} (amplitude = tip deflection / L), saturation "
              f"{', '.join(map(_saturation, saturations))}, damping {damping:g}, {duration:g} s. "
              "The FE plant is linear; Exudyn (ANCF) and MuJoCo (hinge chain) are geometrically exact. 'tip RMS vs FE' is the "
-             "ratio of tip RMS over the run minus 1; 'mode-1 frequency vs FE' compares the open-loop (off) free decay's "
-             "projected mode-1 frequency.", "",
-             "| plant | scheme | saturation | amplitude | tip RMS [mm] | tip RMS vs FE | mode-1 frequency vs FE | "
-             "peak force [N] | stable |",
-             "|---|---|---|---:|---:|---:|---:|---:|---|"]
+             "ratio of tip RMS over the run minus 1, 'waveform vs FE' the RMS of the tip difference over the FE tip RMS "
+             "(phase drift included); 'mode-1 frequency vs FE' compares the open-loop (off) free decay's projected mode-1 "
+             "frequency, 'start force vs FE' the tip force holding the start in each plant's own static solution.", "",
+             "| plant | scheme | saturation | amplitude | tip RMS [mm] | tip RMS vs FE | waveform vs FE | "
+             "mode-1 frequency vs FE | start force vs FE | peak force [N] | stable |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         lines.append(f"| {r['plant']} | {r['scheme']} | {_saturation(r['saturation'])} | "
-                     f"{r['amplitude']:g} | {r['tip_rms'] * 1e3:.4f} | {_pct(r['tip_rms_vs_fe'])} | {_pct(r['frequency_vs_fe'])} | "
+                     f"{r['amplitude']:g} | {r['tip_rms'] * 1e3:.4f} | {_pct(r['tip_rms_vs_fe'])} | {_pct(r['waveform_vs_fe'])} | "
+                     f"{_pct(r['frequency_vs_fe'])} | {_pct(r['start_force_vs_fe'])} | "
                      f"{r['peak_force']:.4g} | {'yes' if r['stable'] else '**no**'}{' (diverged)' if r['diverged'] else ''} |")
+    lines += ["", "Stability per scheme over the amplitudes (each plant):", "",
+              "| scheme | saturation | " + " | ".join(plants) + " |", "|---|---|" + "---|" * len(plants)]
+    for saturation in saturations:
+        for scheme in schemes:
+            cells = []
+            for plant_name in plants:
+                mine = [r for r in rows if (r["plant"], r["scheme"], r["saturation"]) == (plant_name, scheme, saturation)]
+                unstable = [f"{r['amplitude']:g}" for r in mine if not r["stable"]]
+                cells.append("" if not mine else "stable at all" if not unstable else "**unstable at " + ", ".join(unstable) + "**")
+            lines.append(f"| {scheme} | {_saturation(saturation)} | " + " | ".join(cells) + " |")
     lines += ["", "Amplitude (tip deflection / L) where the departure from the FE plant passes "
               + " and ".join(f"{level:.0%}" for level in THRESHOLDS) + ":", "",
               "| plant | scheme | saturation | metric | " + " | ".join(f"passes {level:.0%}" for level in THRESHOLDS) + " |",
@@ -325,15 +362,17 @@ def _rms(values: np.ndarray) -> float:
 
 
 def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for plant in sorted({r["plant"] for r in rows} - {REFERENCE}):
-        for scheme in schemes:
-            series = [r for r in rows if r["plant"] == plant and r["scheme"] == scheme and r["saturation"] is None]
-            a = [r["amplitude"] for r in series]
-            axes[0].plot(a, [abs(r["tip_rms_vs_fe"] or 0) * 100 for r in series], marker="o", label=f"{plant} {scheme}")
-            if scheme == "off":
-                axes[1].plot(a, [abs(r["frequency_vs_fe"] or 0) * 100 for r in series], marker="o", label=plant)
-    for ax, title in zip(axes, ("|tip RMS / FE - 1| [%]", "|mode-1 frequency / FE - 1| [%] (off)")):
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    panels = (("tip_rms_vs_fe", "|tip RMS / FE - 1| [%]", schemes), ("frequency_vs_fe", "|mode-1 frequency / FE - 1| [%] (off)", ["off"]),
+              ("start_force_vs_fe", "|start tip force / FE - 1| [%]", ["off"]))
+    for ax, (metric, title, shown) in zip(axes, panels):
+        for plant in sorted({r["plant"] for r in rows} - {REFERENCE}):
+            for scheme in shown:
+                series = [r for r in rows if r["plant"] == plant and r["scheme"] == scheme and r["saturation"] is None
+                          and r[metric] is not None]
+                if series:
+                    ax.plot([r["amplitude"] for r in series], [max(abs(r[metric]) * 100, 1e-4) for r in series], marker="o",
+                            label=f"{plant} {scheme}" if len(shown) > 1 else plant)
         for level in THRESHOLDS:
             ax.axhline(level * 100, color="grey", ls="--", lw=0.8)
         ax.set_xscale("log")
