@@ -293,3 +293,13 @@ def test_validate_a_flapwise_study_compares_frequencies_with_fe_flapwise(tmp_pat
     lam = [c for c in payload["agreement"] if c["check"].startswith("lambda")]
     assert {c["plant"] for c in lam} == {"modal", "exudyn", "mujoco"} and all(c["pass"] for c in lam), lam
     assert "flapwise bending" in report
+
+
+@pytest.mark.crosssim
+@pytest.mark.parametrize("plant", ["exudyn", "mujoco"])
+def test_modes_command_gives_flapwise_frequencies_on_every_plant(plant):
+    fe = json.loads(harness_cli("modes", "--plane", "flapwise", "--count", "4", "--json").stdout)["lambda"]
+    out = harness_cli("modes", "--plant", plant, "--plane", "flapwise", "--count", "4", "--json")
+    assert out.returncode == 0, out.stderr
+    lam = json.loads(out.stdout)["lambda"]
+    np.testing.assert_allclose(lam, fe, rtol=5e-3)  # exudyn 12 elements: 4e-4; the N = 24 chain +0.3 %

@@ -326,6 +326,8 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
               "| scheme | saturation | " + " | ".join(plants) + " |", "|---|---|" + "---|" * len(plants)]
     for saturation in saturations:
         for scheme in schemes:
+            if scheme == "off" and saturation is not None:
+                continue
             cells = []
             for plant_name in plants:
                 mine = [r for r in rows if (r["plant"], r["scheme"], r["saturation"]) == (plant_name, scheme, saturation)]

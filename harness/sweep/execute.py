@@ -90,8 +90,8 @@ def simulate_point(point: Point, limit: float) -> dict:
     try:
         design = design_for(s)
         energy = design_for(s, "rotating")
-        spec = s.plant_spec()
-        plant = _PLANTS.get_or_make((s.plant, spec), lambda: make_plant(s.plant, spec))
+        spec, options = s.plant_spec(), s.plant_options()
+        plant = _PLANTS.get_or_make((s.plant, spec, *options.items()), lambda: make_plant(s.plant, spec, **options))
         result = run_closed_loop(s, plant=SweepPlant(plant, started + limit), design=design, energy_design=energy)
         summary = result.summary()
         timed_out = isinstance(result.diverged, PointTimedOut)

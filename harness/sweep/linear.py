@@ -61,7 +61,7 @@ _PIECES = LRU(4)
 
 
 def controller_for(s: Scenario) -> DigitalController:
-    key = (s.scheme, s.design_beam(), s.design_spin(), s.control_period, s.delay_samples)
+    key = (s.scheme, s.setup, s.design_spin(), s.control_period, s.delay_samples)
     return _CONTROLLERS.get_or_make(key, lambda: DigitalController(design_for(s), s.control_period, s.delay_samples))
 
 
@@ -88,12 +88,14 @@ class FEPieces:
 
 def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
+    options = scenario.plant_options()
     if scenario.plant == "fe":
-        pieces = _PIECES.get_or_make(scenario.design_beam(), lambda: FEPieces.assemble(scenario.design_beam()))
+        beam = scenario.design_beam()
+        pieces = _PIECES.get_or_make((beam, *options.items()), lambda: FEPieces.assemble(beam, **options))
         fe = pieces.model(scenario)
         return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping), scenario.plant_spec().layout)
     spec = scenario.plant_spec()
-    plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
+    plant = _MODAL.get_or_make((spec, *options.items()), lambda: ModalPlant(spec, **options))
     return plant.A, plant.B, plant.C
 
 
