@@ -109,6 +109,26 @@ class FEPlant(LinearPlant):
         return y, {"time": self.time}
 
 
+def spin_loads(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
+    """Consistent nodal loads of the distributed rho A (r + x) per unit Omega^2 along u (the
+    centrifugal load) and per unit angular acceleration along w (the Euler force, with the sign
+    of +alpha: the beam feels minus it; in the plane of rotation, so none on flapwise w)."""
+    beam, elements = fe.beam, fe.elements
+    l = beam.length / elements
+    s, weights = np.polynomial.legendre.leggauss(4)
+    f_centrifugal, f_euler = np.zeros(fe.size), np.zeros(fe.size)
+    for e in range(elements):
+        for s_g, w_g in zip(0.5 * (s + 1), 0.5 * weights * l):
+            x = (e + s_g) * l
+            q = beam.rho_A * (beam.hub_radius + x) * w_g
+            if beam.plane == "inplane":
+                f_euler += q * fe.point_vector(x)
+            for node, shape in ((e, 1 - s_g), (e + 1, s_g)):
+                if node > 0:
+                    f_centrifugal[fe.u_dofs[node - 1]] += q * shape
+    return f_centrifugal, f_euler
+
+
 class _SpinUpIntegrator:
     """Exponential integrator for M e'' + (G + D_e) e' + K e = f with Omega(t), in the state
     x = [e'; e]: x' = A(t) x + B F + c(t), with K = K_0 + Omega^2 (K_r1 - M_s) + alpha (S^T - S),
@@ -136,20 +156,7 @@ class _SpinUpIntegrator:
         def solve(X: np.ndarray) -> np.ndarray:
             return spd_solve(rest.M, X)
 
-        # Consistent loads of the distributed rho A (r + x): along u (centrifugal) and w (Euler
-        # force, in the plane of rotation: none on flapwise w).
-        l = beam.length / elements
-        s, weights = np.polynomial.legendre.leggauss(4)
-        f_centrifugal, f_euler = np.zeros(n), np.zeros(n)
-        for e in range(elements):
-            for s_g, w_g in zip(0.5 * (s + 1), 0.5 * weights * l):
-                x = (e + s_g) * l
-                q = beam.rho_A * (beam.hub_radius + x) * w_g
-                if beam.plane == "inplane":
-                    f_euler += q * rest.point_vector(x)
-                for node, shape in ((e, 1 - s_g), (e + 1, s_g)):
-                    if node > 0:
-                        f_centrifugal[rest.u_dofs[node - 1]] += q * shape
+        f_centrifugal, f_euler = spin_loads(rest)
         self.K0, self.K_spin, self.f_centrifugal = rest.K, pieces.K_spin, f_centrifugal
         self.skew = solve(skew)  # M^-1 (S^T - S)
         self.u_terms = np.vstack([self.skew, solve(pieces.K_spin)])  # both act on e, in one product

@@ -13,7 +13,7 @@ from controllers.scheduling import Schedule, ScheduledController, _continue_sign
 from harness.closed_loop.runner import run_closed_loop
 from harness.closed_loop.scenario import Scenario
 from harness.study.schema import load_study
-from harness.study.sections import frozen_spin_abscissae
+from harness.study.sections import frozen_spin_path
 from plants.beam import Beam, InputError, Spin
 
 BEAM = Beam()
@@ -103,13 +103,17 @@ def test_scheduled_controller_retunes_along_the_ramp(grid):
 def test_frozen_spin_abscissa_tells_the_schemes_apart():
     """The long beam (1.9 rad/s at rest, 6 rad/s final): the design at the final spin
     destabilises the slowly spinning beam (it diverges in the spin-up), the scheduled one holds
-    every rate of the path, the one at rest every rate too."""
+    every rate of the path, the one at rest every rate too; all of them lag more than the open beam."""
     study = load_study(ROOT / "studies" / "long_beam_spin_up.toml")
     rates = np.array([0.5, 3.0, 6.0])
-    rotating, scheduled, nonrotating = frozen_spin_abscissae(
-        [study.scenario(scheme=s) for s in ("rotating", "scheduled", "nonrotating")], rates)
+    (rotating, _), (scheduled, lag), (nonrotating, _), (off, no_lag) = frozen_spin_path(
+        [study.scenario(scheme=s) for s in ("rotating", "scheduled", "nonrotating", "off")], rates)
     assert rotating[0] > 0 and rotating[-1] < 0
-    assert np.all(scheduled < 0) and np.all(nonrotating < 0)
+    assert np.all(scheduled < 0) and np.all(nonrotating < 0) and np.all(off < 0)
+    # and the static test that can fail: on this slow beam the designed loop softens it against the
+    # Euler load (measured: the steady lag 2.2 times the open plant's at 3 rad/s), without control it is 1
+    np.testing.assert_allclose(no_lag, 1.0, rtol=1e-9)
+    assert np.all(lag > 1.5)
 
 
 def test_scheduled_spin_up_on_the_fe_plant_holds_the_vibration_down():

@@ -130,7 +130,7 @@ def test_bad_study_is_one_line_naming_the_key(text, message, tmp_path):
     with pytest.raises(InputError) as caught:
         load_study(path)
     assert message in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
-    assert str(caught.value).startswith(str(path))
+    assert str(path) in str(caught.value)
 
 
 @pytest.mark.parametrize("text", ["[beam]\nlength = -1.0", "[layout]\nactuators = [0.7816793940313124]", "x = ["])

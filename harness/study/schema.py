@@ -321,16 +321,20 @@ class Study(Table):
         return Scenario(**values)
 
 
+def read_toml(path: Path, kind: str) -> dict:
+    """A TOML file's tables; InputError (one line) if it cannot be read or parsed."""
+    try:
+        return tomllib.loads(path.read_text())
+    except OSError as error:
+        raise InputError(f"{kind} file {str(path)!r} cannot be read: {error.strerror or error}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{kind} file {str(path)!r} is not valid TOML: {error}") from None
+
+
 def load_study(path: str | Path) -> Study:
     """Read, validate and check a study file; InputError (one line, naming the key) otherwise."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as error:
-        raise InputError(f"study file {str(path)!r} cannot be read: {error.strerror or error}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: not valid TOML: {error}") from None
-    return parse_study(data, path)
+    return parse_study(read_toml(path, "study"), path)
 
 
 def parse_study(data: dict, path: Path) -> Study:

@@ -72,16 +72,24 @@ def spin_up_metrics(result) -> dict:
             "peak_tip": float(np.max(np.abs(result.tip)))}
 
 
-def frozen_spin_abscissae(scenarios: list, rates: np.ndarray) -> list[np.ndarray]:
-    """Per scenario, the sampled-loop spectral abscissa [1/s] of the FE plant held at each
-    commanded spin rate (with the scenario's spin error and gain mismatches), closed by the
-    scenario's controller as it is at that rate (a schedule's interpolated gains, the others'
-    fixed ones). Saturation is left out: this is the linear loop. Scenarios differing only in
-    the scheme share the plants."""
+def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per scenario and commanded spin rate along the path: the FE plant held at that rate (with
+    the scenario's spin error and gain mismatches) closed by the scenario's controller as it is at
+    that rate (a schedule's interpolated gains, the others' fixed ones), as
+
+    * the sampled loop's spectral abscissa [1/s] (saturation left out: the linear loop), and
+    * the Euler-lag ratio: the loop's static tip response to a steady angular acceleration over
+      the open plant's (1: the controller leaves the quasi-static lag alone; > 1: it softens the
+      beam against the Euler load, which its observer does not know).
+
+    Scenarios differing only in the scheme share the plants."""
+    from controllers.analysis import transition_closed_loop
     from controllers.scheduling import ScheduledController, controller_for
     from harness.closed_loop.runner import design_for, sampled_loop_abscissa
     from plants.beam import Spin
-    from plants.fe_plant import FEPlant
+    from plants.fe_model import spd_solve
+    from plants.fe_plant import FEPlant, spin_loads
+    from plants.linear import zoh
 
     plants: dict = {}
     values = []
@@ -89,15 +97,25 @@ def frozen_spin_abscissae(scenarios: list, rates: np.ndarray) -> list[np.ndarray
         linear = replace(scenario, saturation=None, spin_up=0.0, plant="fe", physics_step=None)
         controller = controller_for(design_for(scenario), scenario.control_period, scenario.delay_samples)
         spec, options = scenario.plant_spec(), linear.plant_options()
-        row = []
+        abscissae, lags = [], []
         for rate in rates:
             held = replace(spec, spin=Spin(float(rate) * (1 + scenario.spin_error)))
-            plant = plants.get((held, tuple(options.items())))
-            if plant is None:
-                plant = plants[(held, tuple(options.items()))] = FEPlant(held, **options)
+            key = (held, tuple(options.items()))
+            if key not in plants:
+                plant = FEPlant(held, **options)
+                euler = -spd_solve(plant.fe.M, spin_loads(plant.fe)[1])  # the beam feels -alpha f_euler
+                column = zoh(plant.A, np.concatenate([euler, np.zeros_like(euler)])[:, None], held.control_period)[1]
+                open_lag = float(plant.C[0] @ np.linalg.solve(np.eye(len(column)) - plant.Phi, column)[:, 0])
+                plants[key] = plant, column, open_lag
+            plant, column, open_lag = plants[key]
             frozen = controller.frozen(float(rate)) if isinstance(controller, ScheduledController) else controller
-            row.append(sampled_loop_abscissa(linear, plant, frozen))
-        values.append(np.array(row))
+            abscissae.append(sampled_loop_abscissa(linear, plant, frozen))
+            loop = transition_closed_loop(plant.Phi, plant.Gamma * scenario.actuator_gain, scenario.sensor_gain * plant.C, frozen)
+            forced = np.zeros((loop.shape[0], 1))
+            forced[: len(column)] = column
+            closed_lag = float(plant.C[0] @ np.linalg.solve(np.eye(loop.shape[0]) - loop, forced)[: len(column), 0])
+            lags.append(closed_lag / open_lag if open_lag else math.nan)
+        values.append((np.array(abscissae), np.array(lags)))
     return values
 
 
@@ -109,7 +127,9 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
     dampings = sorted({k[2] for k in results})
     rows = []
     cases = [(scheme, damping) for damping in dampings for scheme in schemes]
-    path = dict(zip(cases, frozen_spin_abscissae([replace(nominal, scheme=s, damping=d) for s, d in cases], rates)))
+    frozen = dict(zip(cases, frozen_spin_path([replace(nominal, scheme=s, damping=d) for s, d in cases], rates)))
+    path = {case: values[0] for case, values in frozen.items()}
+    lag = {case: values[1] for case, values in frozen.items()}
     for (plant, scheme, damping), result in results.items():
         metrics = spin_up_metrics(result)
         reference = results.get((REFERENCE, scheme, damping))
@@ -119,6 +139,7 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
                      "during_vs_fe": None if ref is None else metrics["tip_rms_during"] / ref["tip_rms_during"] - 1,
                      "after_vs_fe": None if ref is None else metrics["tip_rms_after"] / ref["tip_rms_after"] - 1,
                      "max_frozen_abscissa": float(np.max(abscissa)),
+                     "max_euler_lag_ratio": float(np.nanmax(lag[(scheme, damping)])),
                      "stable": result.summary()["stable"]})
     figure = _plot_path(out / "spin_up_abscissa.png", rates, path)
     tips = _plot_schemes(out / "spin_up_tip.png", results, spin.ramp_time)
@@ -127,14 +148,16 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
              f"{spin.ramp_time:g} s; 'during' is t <= {spin.ramp_time:g} s, 'after' the rest of the run. "
              "The frozen-spin abscissa is the largest real part (1/s) of the sampled loop of the FE plant held at each rate "
              f"along the profile ({PATH_POINTS} rates), closed by the controller as it is at that rate; its maximum over "
-             "the path is shown (> 0: unstable somewhere on the path if the spin stopped there).", "",
+             "the path is shown (> 0: unstable somewhere on the path if the spin stopped there). The Euler-lag ratio is "
+             "the same loop's static tip response to a steady angular acceleration over the open plant's, largest along "
+             "the path (> 1: the controller softens the beam against the Euler load, which its observer does not know).", "",
              "| plant | scheme | damping | tip RMS during [mm] | vs FE | tip RMS after [mm] | vs FE | peak force [N] | "
-             "max frozen abscissa [1/s] | stable |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "max frozen abscissa [1/s] | max Euler-lag ratio | stable |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {r['tip_rms_during'] * 1e3:.4f} | {_pct(r['during_vs_fe'])} | "
                      f"{r['tip_rms_after'] * 1e3:.4f} | {_pct(r['after_vs_fe'])} | {r['peak_force']:.4g} | "
-                     f"{r['max_frozen_abscissa']:+.4g} | {'yes' if r['stable'] else '**no**'} |")
+                     f"{r['max_frozen_abscissa']:+.4g} | {r['max_euler_lag_ratio']:.3f} | {'yes' if r['stable'] else '**no**'} |")
     lines += ["", "Frozen-spin abscissa along the path [1/s]:", "",
               "| Omega [rad/s] | " + " | ".join(f"{s} z={d:g}" for s, d in path) + " |",
               "|---:|" + "---:|" * len(path)]
@@ -142,7 +165,8 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
         lines.append(f"| {rates[i]:.4g} | " + " | ".join(f"{v[i]:+.4g}" for v in path.values()) + " |")
     lines += ["", f"![spin-up abscissa]({figure.name})", f"![spin-up tip]({tips.name})"]
     data = {"rates": rates.tolist(), "rows": rows,
-            "frozen_abscissa": [{"scheme": s, "damping": d, "abscissa": v.tolist()} for (s, d), v in path.items()]}
+            "frozen_abscissa": [{"scheme": s, "damping": d, "abscissa": v.tolist(), "euler_lag_ratio": lag[(s, d)].tolist()}
+                                for (s, d), v in path.items()]}
     return "\n".join(lines), data
 
 

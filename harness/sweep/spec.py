@@ -34,7 +34,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -42,7 +41,7 @@ import numpy as np
 
 from controllers.scheduling import SCHEDULED
 from harness.closed_loop.scenario import Scenario
-from harness.study.schema import load_study, parse_setup
+from harness.study.schema import load_study, parse_setup, read_toml
 from plants.beam import Beam, InputError
 
 SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop")}
@@ -107,13 +106,7 @@ class SweepSpec:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and expand a sweep file; InputError names the bad entry and what is allowed."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as error:
-        raise InputError(f"sweep file {str(path)!r} cannot be read: {error.strerror or error}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"sweep file {str(path)!r} is not valid TOML: {error}") from None
-    return parse_sweep(data, path)
+    return parse_sweep(read_toml(path, "sweep"), path)
 
 
 def parse_sweep(data: dict, path: Path) -> SweepSpec:
