@@ -318,9 +318,11 @@ def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
 
 
 class ExudynPlant:
-    """The beam as ANCF cable elements on a hub with prescribed rotation, integrated by Exudyn
-    (generalized-alpha, spectral radius 0.9) at ``physics_step``; ``beta`` is its Kelvin-Voigt
-    damping factor [s]. See the module docstring."""
+    """The beam as ``elements`` ANCF cable elements on a hub with prescribed rotation, integrated by
+    Exudyn (generalized-alpha, spectral radius 0.9) at ``physics_step``; Kelvin-Voigt damping
+    (factor ``beta`` [s]) matched to the damping ratio on mode 1.
+
+    See the module docstring."""
 
     name = NAME
 

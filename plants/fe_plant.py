@@ -53,9 +53,9 @@ def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -
 
 
 class FEPlant(LinearPlant):
-    """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, modal damping
-    ``spec.damping_ratio`` in every planar mode; FE_PLANT_ELEMENTS elements by default, so it differs from
-    the 12-element 6-mode design model as a real structure would (more modes, true spillover)."""
+    """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, the material
+    damping ratio as modal damping in every planar mode; ``elements`` elements, so it differs from the
+    12-element 6-mode design model as a real structure would (more modes, true spillover)."""
 
     def __init__(self, spec: PlantSpec, *, elements: int = FE_PLANT_ELEMENTS, spinup_substeps: int = 4) -> None:
         beam, spin = spec.beam, spec.spin

@@ -282,7 +282,11 @@ def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = D
 
 
 class MuJoCoPlant:
-    """The rotating beam as a MuJoCo hinge chain (see the module docstring)."""
+    """The rotating beam as a MuJoCo hinge chain of ``segments`` rigid segments with midpoint
+    springs, integrated at ``physics_step``; Kelvin-Voigt joint damping matched to the damping
+    ratio on mode 1.
+
+    See the module docstring."""
 
     name = "mujoco"
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import inspect
+import re
 
 from plants.beam import InputError
 from plants.protocol import Plant, PlantSpec
@@ -37,3 +39,16 @@ def make_plant(name: str, spec: PlantSpec, **options) -> Plant:
 def plant_modes(name: str, spec: PlantSpec, count: int = 6, **options) -> dict:
     """The plant's own modal analysis: {"lambda": [...], "axial_lambda": [...], ...}."""
     return _member(name, 2)(spec, count, **options)
+
+
+def describe(name: str) -> str:
+    """What the plant is, in one paragraph (its class docstring's first) with its default
+    discretisation filled in, for documents that say what produced a result."""
+    cls = _member(name, 1)
+    defaults = {p.name: p.default for p in inspect.signature(cls).parameters.values()
+                if p.kind is p.KEYWORD_ONLY and p.default is not None and p.default is not p.empty}
+    text = " ".join(inspect.getdoc(cls).split("\n\n")[0].split())
+    named = set(re.findall(r"``(\w+)``", text))
+    text = re.sub(r"``([\w.]+)``", lambda m: str(defaults.get(m[1], m[1].split(".")[-1].replace("_", " "))), text)
+    rest = [f"{k} = {v}" for k, v in defaults.items() if k not in named]
+    return text + (f" ({', '.join(rest)})" if rest else "")
