@@ -53,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out)
     result = run_closed_loop(scenario)
     label = run_label(result)
-    rrd = write_recording(out / f"{label}.rrd", [result])
+    rrd = write_recording(out / f"{label}.rrd", [result],
+                          title=f"Run: {scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}")
     save_arrays(out / f"{label}.npz", [result])
     summary = result.summary() | {"rrd": str(rrd)}
     write_json(out / f"{label}.json", summary)

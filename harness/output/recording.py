@@ -1,8 +1,19 @@
-"""Rerun recordings: one explicit RecordingStream per recording file, default blueprint saved
-first, whole arrays sent with send_columns, then flushed and closed before anyone reads it."""
+"""Rerun recordings made for comparison: one explicit RecordingStream per file, the default
+blueprint saved first, whole arrays sent with send_columns, then flushed and closed.
+
+Entity paths are ``/<scheme>/<quantity>/<plant>``, so a scheme's tab holds every plant, each in
+the one colour it has everywhere (FE always the same). Each scheme's tab shows the tip response,
+its difference from the FE plant, the actuator force, the controlled and residual energies and
+the per-mode observer error (both in dB), and the beam seen along the spin axis. The overview tab
+shows every scheme's tip response on the reference plant beside a document with the scenario,
+the agreement table and the provenance. The viewer opens on ``sim_time`` with the whole run in
+view. Written for rerun-sdk 0.46."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -10,78 +21,389 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from harness.closed_loop.runner import RunResult
+from harness.closed_loop.runner import RunResult, design_for, energy_basis
+from harness.output.provenance import provenance
+from harness.validation.agreement import REFERENCE
 
 APPLICATION_ID = "rotating_beam_avc"
-BEAM_FRAME_RATE = 1000.0  # Hz of the animated beam (the scalars keep every control step)
-BEAM_DISPLAY_DEFLECTION = 0.1  # m: the largest deflection is drawn this big
+TIMELINE = "sim_time"
+# Recorded rates (the .npz keeps every control step): tip, difference and force sampled at
+# SIGNAL_RATE (mode 6, 2.6 kHz, keeps ~4 samples a period); energies and observer errors, whose
+# envelopes are what matters on a dB axis, as means over blocks at ENERGY_RATE; the beam at
+# BEAM_FRAME_RATE. Fewer rows are what make a 16-run recording load in the web viewer in tens of seconds.
+SIGNAL_RATE = 10e3  # Hz
+ENERGY_RATE = 2e3  # Hz
+BEAM_FRAME_RATE = 1e3  # Hz
+BEAM_DISPLAY_DEFLECTION = 0.12  # the largest deflection is drawn this fraction of the beam length
+FLOOR_DB = -160.0  # energies below this (round-off) are drawn at it, so an exact zero stays on the axis
+
+# One colour per plant in every panel, readable on the viewer's light and dark themes and far
+# from its greys (Tableau 10); plants not named here take the spare colours in registry order.
+PLANT_COLOURS = {"fe": ("blue", (31, 119, 180)), "modal": ("orange", (255, 127, 14)),
+                 "exudyn": ("green", (44, 160, 44)), "mujoco": ("red", (214, 39, 40))}
+SPARE_COLOURS = (("purple", (148, 103, 189)), ("olive", (188, 189, 34)), ("pink", (227, 119, 194)))
+# The overview draws one plant, so there colour tells the scheme (none of the plant colours)
+SCHEME_COLOURS = {"rotating": (23, 190, 207), "nonrotating": (148, 103, 189), "published": (227, 119, 194),
+                  "off": (140, 86, 75)}
+UNDEFORMED_COLOUR = (160, 160, 160, 90)
+LINE_WIDTH = 1.5  # UI points
+REFERENCE_WIDTH = 3.5  # the FE line is wider, so it shows round a plant that follows it closely
+LEGEND = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True)  # the transient is on the left
+WHOLE_RUN = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+
+# quantity names: the middle part of every entity path
+TIP, DIFFERENCE, FORCE = "tip", f"tip_minus_{REFERENCE}", "force"
+CONTROLLED, RESIDUAL, OBSERVER, BEAM = "energy/controlled", "energy/residual", "observer_error", "beam"
+DOCUMENT = "/scenario"
+LAYOUT_PROPERTY = "blueprint_layout"
 
 
-def entity(kind: str, result: RunResult) -> str:
-    return f"/{kind}/{result.scenario.plant}/{result.scenario.scheme}"
+def entity(kind: str, scheme: str, plant: str) -> str:
+    return f"/{scheme}/{kind}/{plant}"
 
 
-def blueprint() -> rrb.Blueprint:
+def observer_entity(scheme: str, mode: int, plant: str) -> str:
+    return entity(f"{OBSERVER}/mode{mode}", scheme, plant)
+
+
+def plant_colour(plant: str) -> tuple[str, tuple[int, int, int]]:
+    """(name, RGB) of a plant, the same in every panel of every recording."""
+    if plant in PLANT_COLOURS:
+        return PLANT_COLOURS[plant]
+    from plants.registry import PLANTS
+
+    others = [p for p in PLANTS if p not in PLANT_COLOURS]
+    index = others.index(plant) if plant in others else len(others)
+    return SPARE_COLOURS[index % len(SPARE_COLOURS)]
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """What one recording holds and the display scales shared by all of its panels."""
+
+    schemes: tuple[str, ...]
+    plants: tuple[str, ...]
+    reference: str  # the plant the overview shows
+    differences: bool  # the FE plant is in the recording, so each other plant has a difference panel
+    modes: tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]  # controlled, residual, observed (1-based)
+    tip_unit: tuple[float, str]
+    difference_unit: tuple[float, str]
+    force_unit: tuple[float, str]
+    energy_reference: float  # R_s(0) + R_r(0) of the reference plant's first run [kg m^2]
+    beam_scale: float
+    beam_length: float
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> Layout:
+        """The layout as written (lists back to tuples), to rebuild the recording's blueprint."""
+        def tuples(value):
+            return tuple(tuples(v) for v in value) if isinstance(value, list) else value
+
+        return cls(**{k: tuples(v) for k, v in json.loads(text).items()})
+
+    @classmethod
+    def of(cls, results: list[RunResult]) -> Layout:
+        schemes = tuple(dict.fromkeys(r.scenario.scheme for r in results))
+        plants = tuple(dict.fromkeys(r.scenario.plant for r in results))
+        reference = REFERENCE if REFERENCE in plants else plants[0]
+        first = next(r for r in results if r.scenario.plant == reference)
+        m, s = first.modal_state.shape[1] // 2, energy_basis(first.scenario).controlled
+        differences = [_difference(r, _reference_run(results, r)) for r in results]
+        peak = max((float(np.max(np.abs(r.field[:, 0]))) for r in results if r.field.size), default=0.0)
+        length = first.scenario.design_beam().length
+        return cls(
+            schemes=schemes, plants=plants, reference=reference,
+            differences=REFERENCE in plants and len(plants) > 1,
+            modes=(tuple(range(1, s + 1)), tuple(range(s + 1, m + 1)), tuple(range(1, first.estimate.shape[1] // 2 + 1))),
+            tip_unit=_unit(max(float(np.max(np.abs(r.tip))) for r in results), "m"),
+            difference_unit=_unit(max((float(np.max(np.abs(d))) for d in differences if d is not None and d.size),
+                                      default=0.0), "m"),
+            force_unit=_unit(max(float(np.max(np.abs(r.force))) if r.force.size else 0.0 for r in results), "N"),
+            energy_reference=float(first.controlled_energy[0] + first.residual_energy[0]),
+            beam_scale=BEAM_DISPLAY_DEFLECTION * length / peak if peak > 0 else 1.0,
+            beam_length=length,
+        )
+
+
+def _unit(peak: float, base: str) -> tuple[float, str]:
+    """(factor, unit) that puts ``peak`` between 1 and 1000: readable tick labels."""
+    for factor, prefix in ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n")):
+        if peak >= factor:
+            return factor, prefix + base
+    return 1e-9 if peak > 0 else 1.0, ("n" if peak > 0 else "") + base
+
+
+def _reference_run(results: list[RunResult], result: RunResult) -> RunResult | None:
+    if result.scenario.plant == REFERENCE:
+        return None
+    return next((r for r in results if r.scenario.plant == REFERENCE and r.scenario.scheme == result.scenario.scheme), None)
+
+
+def _difference(result: RunResult, reference: RunResult | None) -> np.ndarray | None:
+    """Tip of ``result`` minus the reference plant's, over the steps both ran (a diverged run is shorter)."""
+    if reference is None:
+        return None
+    n = min(len(result.tip), len(reference.tip))
+    return result.tip[:n] - reference.tip[:n]
+
+
+def _db(values: np.ndarray, reference: float) -> np.ndarray:
+    if not reference > 0:
+        reference = 1.0
+    return np.maximum(10.0 * np.log10(np.maximum(values, 0.0) / reference + 1e-300), FLOOR_DB)
+
+
+# ---- the blueprint: pieces shared by validation, run and sweep recordings -----------------------
+
+
+def _series_view(name: str, paths: list[str], overrides: dict | None = None) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(origin="/", contents=paths, name=name, plot_legend=LEGEND, time_ranges=[WHOLE_RUN],
+                              overrides=overrides)
+
+
+def _modes_text(modes: tuple[int, ...]) -> str:
+    return f"mode {modes[0]}" if len(modes) == 1 else f"modes {modes[0]}-{modes[-1]}"
+
+
+def scheme_tab(layout: Layout, scheme: str) -> rrb.Container:
+    """Every plant of one scheme overlaid: tip, difference from FE, force, energies, observer error, beam."""
+    plants = layout.plants
+    others = [p for p in plants if p != REFERENCE]
+    db = f"dB re E0 = {layout.energy_reference:.3g} kg m²"
+    controlled, residual, observed = layout.modes
+    left = [_series_view(f"Tip deflection [{layout.tip_unit[1]}]", [entity(TIP, scheme, p) for p in plants])]
+    if layout.differences:
+        left.append(_series_view(f"Tip deflection minus {REFERENCE} [{layout.difference_unit[1]}]",
+                                 [entity(DIFFERENCE, scheme, p) for p in others]))
+    left.append(_series_view(f"Actuator force [{layout.force_unit[1]}]", [entity(FORCE, scheme, p) for p in plants]))
+    energies = [_series_view(f"R_s, controlled {_modes_text(controlled)} [{db}]", [entity(CONTROLLED, scheme, p) for p in plants])]
+    if residual:
+        energies.append(_series_view(f"R_r, residual {_modes_text(residual)} [{db}]", [entity(RESIDUAL, scheme, p) for p in plants]))
+    observer = rrb.Grid(*(_series_view(f"Observer error, mode {k} [dB re E0]", [observer_entity(scheme, k, p) for p in plants])
+                          for k in observed), grid_columns=2, name="Observer error per mode")
+    beam = rrb.Spatial2DView(
+        origin=f"/{scheme}/{BEAM}", name=f"Beam along the spin axis, deflection x{layout.beam_scale:.3g}",
+        visual_bounds=rrb.VisualBounds2D(x_range=[-0.04 * layout.beam_length, 1.04 * layout.beam_length],
+                                         y_range=[-1.6 * BEAM_DISPLAY_DEFLECTION * layout.beam_length,
+                                                  1.6 * BEAM_DISPLAY_DEFLECTION * layout.beam_length]))
+    return rrb.Vertical(
+        rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*energies, observer, row_shares=[1] * len(energies) + [2])),
+        beam, row_shares=[3, 1], name=scheme)
+
+
+def overview_tab(layout: Layout) -> rrb.Container:
+    """Every scheme's tip response on the reference plant (colour = scheme), beside the document."""
+    ref = layout.reference
+
+    def per_scheme(kind: str) -> tuple[list[str], dict]:
+        paths = [entity(kind, s, ref) for s in layout.schemes]
+        return paths, {p: rr.SeriesLines.from_fields(colors=[SCHEME_COLOURS.get(s, (255, 255, 255))], names=[s])
+                       for p, s in zip(paths, layout.schemes)}
+
+    return rrb.Horizontal(
+        rrb.Vertical(_series_view(f"Tip deflection on {ref}, every scheme [{layout.tip_unit[1]}]", *per_scheme(TIP)),
+                     _series_view(f"Actuator force on {ref}, every scheme [{layout.force_unit[1]}]", *per_scheme(FORCE))),
+        rrb.TextDocumentView(origin=DOCUMENT, name="Scenario, agreement, provenance"),
+        column_shares=[3, 2], name="overview")
+
+
+def blueprint(layout: Layout, active_tab: int = 0) -> rrb.Blueprint:
     return rrb.Blueprint(
-        rrb.Grid(
-            rrb.TimeSeriesView(origin="/tip", name="Tip deflection [m]"),
-            rrb.TimeSeriesView(origin="/force", name="Actuator force [N]"),
-            rrb.TimeSeriesView(origin="/observer_error", name="Observer error (controlled modes)"),
-            rrb.TimeSeriesView(origin="/energy/controlled", name="R_s: controlled-mode energy"),
-            rrb.TimeSeriesView(origin="/energy/residual", name="R_r: residual-mode energy"),
-            rrb.Spatial3DView(origin="/beam", name="Deformed beam (rotating frame, deflection scaled)"),
-            grid_columns=2,
-        ),
-        collapse_panels=True,
+        rrb.Tabs(overview_tab(layout), *(scheme_tab(layout, s) for s in layout.schemes), active_tab=active_tab),
+        rrb.TimePanel(timeline=TIMELINE, state="expanded"),
+        auto_layout=False, auto_views=False, collapse_panels=True,
     )
 
 
-def write_recording(path: Path, results: list[RunResult], *, recording_id: str | None = None) -> Path:
-    """Write every run's arrays to one .rrd at ``path`` and close it."""
+# ---- writing ----------------------------------------------------------------------------------
+
+
+def write_recording(path: Path, results: list[RunResult], *, title: str | None = None, agreement: list[dict] | None = None,
+                    recording_id: str | None = None) -> Path:
+    """Write every run to one .rrd at ``path`` with the comparison blueprint, the scenario
+    document (``title``, the ``agreement`` rows of this recording) and provenance, and close it."""
     path = Path(path)
+    layout = Layout.of(results)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or path.stem)
-    rec.save(str(path), default_blueprint=blueprint())
-    peak = max((float(np.max(np.abs(r.field[:, 0]))) for r in results if r.field.size), default=0.0)
-    scale = BEAM_DISPLAY_DEFLECTION / peak if peak > 0 else 1.0
-    rec.log("/beam", rr.TextDocument(f"Transverse deflection drawn {scale:.4g} times its size."), static=True)
+    rec.save(str(path), default_blueprint=blueprint(layout))
+    rec.send_property(LAYOUT_PROPERTY, rr.AnyValues(layout=layout.to_json()))  # lets the viewer check rebuild the blueprint
+    rec.log(DOCUMENT, rr.TextDocument(document(results, layout, title=title or path.stem, agreement=agreement),
+                                      media_type=rr.MediaType.MARKDOWN), static=True)
+    for scheme in layout.schemes:
+        _log_beam_frame(rec, layout, scheme)
     for result in results:
-        _log_run(rec, result, scale)
+        _log_run(rec, layout, result, _reference_run(results, result))
     rec.flush()
     rec.disconnect()
     return path
 
 
-def _log_run(rec: rr.RecordingStream, result: RunResult, scale: float) -> None:
-    label = f"{result.scenario.plant} {result.scenario.scheme}"
-    steps = np.arange(len(result.time))
-    indexes = [rr.TimeColumn("sim_time", duration=result.time), rr.TimeColumn("step", sequence=steps)]
-
-    def series(kind: str, values: np.ndarray, names: list[str]) -> None:
-        path = entity(kind, result)
-        rec.log(path, rr.SeriesLines(names=names), static=True)
-        rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
-
-    s = result.estimate.shape[1] // 2
-    series("tip", result.tip, [label])
-    series("force", result.force if result.force.shape[1] > 1 else result.force[:, 0], [label])
-    series("observer_error", result.observer_error,
-           [f"{label} mode {k + 1} rate" for k in range(s)] + [f"{label} mode {k + 1} disp" for k in range(s)])
-    series("energy/controlled", result.controlled_energy, [label])
-    series("energy/residual", result.residual_energy, [label])
-
-    stride = max(1, round(1.0 / (BEAM_FRAME_RATE * result.scenario.control_period)))
-    frames = steps[::stride]
-    x = np.linspace(0.0, result.scenario.design_beam().length, result.field.shape[2])
-    strips = [np.column_stack([x, scale * result.field[k, 0], np.zeros_like(x)]) for k in frames]
-    rec.send_columns(
-        entity("beam", result),
-        indexes=[rr.TimeColumn("sim_time", duration=result.time[frames]), rr.TimeColumn("step", sequence=frames)],
-        columns=rr.LineStrips3D.columns(strips=strips),
-    )
+def stride(result: RunResult, rate: float) -> int:
+    """Control steps per recorded sample at ``rate`` [Hz] (at least 1)."""
+    return max(1, round(1.0 / (rate * result.scenario.control_period)))
 
 
-def read_scalars(path: Path, entity_path: str, timeline: str = "step") -> tuple[np.ndarray, np.ndarray]:
-    """Read one scalar entity back from an .rrd: (timeline values, scalars (n, k))."""
+def block_means(values: np.ndarray, size: int) -> np.ndarray:
+    """Means over consecutive blocks of ``size`` samples along the first axis (a short last block too)."""
+    edges = np.arange(0, len(values), size)
+    return np.add.reduceat(values, edges, axis=0) / np.diff(np.append(edges, len(values))).reshape(-1, *[1] * (values.ndim - 1))
+
+
+def _log_run(rec: rr.RecordingStream, layout: Layout, result: RunResult, reference: RunResult | None) -> None:
+    scheme, plant = result.scenario.scheme, result.scenario.plant
+    colour = [plant_colour(plant)[1]]
+    width = REFERENCE_WIDTH if plant == REFERENCE else LINE_WIDTH
+
+    def series(path: str, times: np.ndarray, values: np.ndarray, names: list[str]) -> None:
+        rec.log(path, rr.SeriesLines(names=names, colors=colour * len(names), widths=[width] * len(names)), static=True)
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=times)], columns=rr.Scalars.columns(scalars=values))
+
+    step = stride(result, SIGNAL_RATE)
+    times = result.time[::step]
+    series(entity(TIP, scheme, plant), times, result.tip[::step] / layout.tip_unit[0], [plant])
+    difference = _difference(result, reference)
+    if difference is not None:
+        series(entity(DIFFERENCE, scheme, plant), times[: len(difference[::step])], difference[::step] / layout.difference_unit[0],
+               [f"{plant} - {REFERENCE}"])
+    force = result.force[::step] / layout.force_unit[0]
+    series(entity(FORCE, scheme, plant), times, force[:, 0] if force.shape[1] == 1 else force,
+           [plant] if force.shape[1] == 1 else [f"{plant} actuator {j + 1}" for j in range(force.shape[1])])
+
+    block = stride(result, ENERGY_RATE)
+    times = block_means(result.time, block)
+    series(entity(CONTROLLED, scheme, plant), times, _db(block_means(result.controlled_energy, block), layout.energy_reference), [plant])
+    if layout.modes[1]:
+        series(entity(RESIDUAL, scheme, plant), times, _db(block_means(result.residual_energy, block), layout.energy_reference), [plant])
+    for k, error in enumerate(observer_error_energy(result), 1):
+        series(observer_entity(scheme, k, plant), times, _db(block_means(error, block), layout.energy_reference), [plant])
+
+    frames = np.arange(0, len(result.time), stride(result, BEAM_FRAME_RATE))
+    x = np.asarray(result.scenario.plant_spec().layout.field_x)
+    # 2D views draw y downwards, so the deflection is negated to be drawn upwards
+    strips = [np.column_stack([x, -layout.beam_scale * result.field[k, 0]]) for k in frames]
+    path = entity(BEAM, scheme, plant)
+    rec.log(path, rr.LineStrips2D.from_fields(colors=colour, radii=[rr.Radius.ui_points(2.0)]), static=True)
+    rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=result.time[frames])],
+                     columns=rr.LineStrips2D.columns(strips=strips))
+
+
+def _log_beam_frame(rec: rr.RecordingStream, layout: Layout, scheme: str) -> None:
+    """The undeformed beam, faint, and a key of the plant colours, in the scheme's beam view."""
+    length = layout.beam_length
+    height = BEAM_DISPLAY_DEFLECTION * length
+    rec.log(f"/{scheme}/{BEAM}/undeformed",
+            rr.LineStrips2D([[[0.0, 0.0], [length, 0.0]]], colors=[UNDEFORMED_COLOUR], radii=[rr.Radius.ui_points(3.0)],
+                            labels=[f"undeformed (deflection drawn x{layout.beam_scale:.3g})"], show_labels=True), static=True)
+    rec.log(f"/{scheme}/{BEAM}/key",
+            rr.Points2D([[0.02 * length, -height * (1.4 - 0.3 * i)] for i in range(len(layout.plants))],
+                        colors=[plant_colour(p)[1] for p in layout.plants], labels=list(layout.plants),
+                        radii=[rr.Radius.ui_points(4.0)], show_labels=True), static=True)
+
+
+def observer_error_energy(result: RunResult) -> np.ndarray:
+    """Per controlled mode k, e_k^2 + (de_k/dt)^2 / omega_k^2 of the observer error [kg m^2]: the
+    R_s measure of the error, so rates and displacements weigh alike. Shape (s, n)."""
+    omega = design_for(result.scenario).omega
+    s = result.observer_error.shape[1] // 2
+    rates, displacements = result.observer_error[:, :s], result.observer_error[:, s:]
+    return (displacements**2 + rates**2 / omega[:s] ** 2).T
+
+
+# ---- the document panel -----------------------------------------------------------------------
+
+
+def document(results: list[RunResult], layout: Layout, *, title: str, agreement: list[dict] | None) -> str:
+    """Markdown: what was run (scenario, beam, spin, layout, damping, rate, plants), the
+    agreement rows, the runs and the provenance."""
+    first = results[0].scenario
+    spec = first.plant_spec()
+    beam, spin, sensors = spec.beam, spec.spin, spec.layout
+    varying = {f.name: sorted({str(getattr(r.scenario, f.name)) for r in results}) for f in dataclasses.fields(first)}
+    lines = [f"# {title}", "",
+             "Tabs: **overview** (every scheme's tip on the reference plant) and one tab per controller scheme, "
+             "every plant overlaid in its own colour. Energies are in dB relative to E0 = R_s(0) + R_r(0) "
+             f"= {layout.energy_reference:.4g} kg m² of the {layout.reference} plant; R = sum over the modes of "
+             "(omega² u² + u_dot²) / omega² in the rotating design's mass-normalised modes. The observer error "
+             "of mode k is e_k² + (de_k/dt)² / omega_k² in the scheme's own design modes.", "",
+             "## Plants", ""]
+    for plant in layout.plants:
+        step = next(r.physics_step for r in results if r.scenario.plant == plant)
+        lines.append(f"- **{plant}** ({plant_colour(plant)[0]}): {_plant_description(plant)} Physics step {step:.3g} s.")
+    lines += ["", "## Scenario", "", "| setting | value |", "|---|---|"]
+    lines += [f"| {name} | {', '.join(values)} |" for name, values in varying.items()]
+    lines += ["", "## Beam, spin, layout", "",
+              f"- Beam: L = {beam.length:g} m, E = {beam.youngs_modulus:.4g} Pa, rho = {beam.density:g} kg/m³, "
+              f"section {beam.depth * 1e3:.4g} mm (in the plane of rotation) x {beam.thickness * 1e3:.4g} mm, "
+              f"{beam.plane} bending, hub radius {beam.hub_radius:g} m; EI = {beam.EI:.4g} N m², "
+              f"rho A = {beam.rho_A:.4g} kg/m, sqrt(EI/(rho A L^4)) = {beam.frequency_scale:.4g} 1/s.",
+              f"- Spin: Omega = {spin.omega:.4g} rad/s ({spin.omega * 30 / math.pi:.4g} rpm, eta = "
+              f"{spin.omega / beam.frequency_scale:.4g})"
+              + ("." if spin.constant else f", spun up from rest over {spin.ramp_time:g} s."),
+              f"- Layout: {sensors.design_elements}-element design mesh; actuator at node(s) {list(sensors.actuator_nodes)} "
+              f"(x = {', '.join(f'{x:.4g}' for x in sensors.actuator_x)} m), sensor at node(s) {list(sensors.sensor_nodes)} "
+              f"(x = {', '.join(f'{x:.4g}' for x in sensors.sensor_x)} m), rotating frame.",
+              f"- Material damping ratio {', '.join(varying['damping'])} (each plant's law in the table above); "
+              f"controller at {1.0 / first.control_period:g} Hz, delay {first.delay_samples} sample(s).",
+              f"- Modes: R_s over {_modes_text(layout.modes[0])}, R_r over {_modes_text(layout.modes[1]) if layout.modes[1] else 'none'}.",
+              "", "## Agreement with the FE plant", ""]
+    lines += _rows_table(agreement) if agreement else ["No agreement checks in this recording."]
+    lines += ["", "## Runs", "", "| plant | scheme | stable | tip RMS first 10 % [mm] | last 10 % [mm] | peak force [N] | wall [s] |",
+              "|---|---|---|---:|---:|---:|---:|"]
+    for r in results:
+        s = r.summary()
+        state = "diverged" if s["diverged"] else "interrupted" if s["interrupted"] else "yes" if s["stable"] else "no"
+        lines.append(f"| {s['plant']} | {s['scheme']} | {state} | {s['tip_rms_first'] * 1e3:.4g} | {s['tip_rms_last'] * 1e3:.4g} | "
+                     f"{s['peak_force']:.3g} | {s['wall_s']:.3g} |")
+    made = provenance()
+    lines += ["", "## Provenance", "", f"- Written {made['date']} from git commit `{made['git_commit']}`, "
+              f"Python {made['python']} on {made['machine']['platform']} ({made['machine']['cpus']} CPUs).",
+              "- Packages: " + ", ".join(f"{name} {version or 'not installed'}" for name, version in made["packages"].items()) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def _rows_table(rows: list[dict]) -> list[str]:
+    """Any list of flat dicts as a markdown table, columns in first-seen order."""
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for row in rows:
+        lines.append("| " + " | ".join(_cell(key, row.get(key)) for key in columns) + " |")
+    return lines
+
+
+def _cell(key: str, value) -> str:
+    if isinstance(value, bool):
+        return ("pass" if value else "**FAIL**") if key == "pass" else str(value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return "" if value is None else str(value).replace("|", "/")
+
+
+def _plant_description(plant: str) -> str:
+    from plants.registry import describe
+
+    return describe(plant)
+
+
+# ---- reading back -----------------------------------------------------------------------------
+
+
+def read_layout(path: Path) -> Layout:
+    """The Layout a recording was written with (its blueprint is ``blueprint(layout)``)."""
+    from rerun.chunk import RrdReader
+
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.entity_path.endswith(f"/{LAYOUT_PROPERTY}"):
+            batch = chunk.to_record_batch()
+            column = next(n for n in batch.schema.names if n.endswith("layout"))
+            return Layout.from_json(batch.column(column).to_pylist()[-1][0])
+    raise KeyError(f"{path} holds no {LAYOUT_PROPERTY} property (not written by write_recording)")
+
+
+def read_scalars(path: Path, entity_path: str, timeline: str = TIMELINE) -> tuple[np.ndarray, np.ndarray]:
+    """Read one scalar entity back from an .rrd: (timeline values (ns on sim_time), scalars (n, k))."""
     from rerun.chunk import RrdReader
 
     index, values = [], []

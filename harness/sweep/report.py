@@ -300,7 +300,9 @@ def record_worst(rows: list[dict], count: int, folder: Path) -> list[Path]:
         scenario = Scenario(**{k: v for k, v in row.items() if k in names})
         result = run_closed_loop(scenario)
         name = f"worst{i}_{scenario.plant}_{scenario.scheme}_eta{scenario.eta:g}_{row['key'][:8]}.rrd"
-        paths.append(write_recording(folder / name, [result]))
+        reduction = row["tip_rms_reduction_db"]
+        paths.append(write_recording(folder / name, [result], title=f"Sweep worst point {i}: {'stable' if row['stable'] else 'NOT stable'}"
+                                     + ("" if reduction is None else f", tip-RMS reduction {reduction:.3g} dB")))
     return paths
 
 

@@ -54,25 +54,28 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
                 plant.close()
     except KeyboardInterrupt:  # write what ran, then let the caller exit 130
         interrupted = True
+    rows = [c.row() for c in agreement(results, frequencies)]
     recordings = {}
     for damping in DAMPINGS:
         chosen = [r for (p, s, d), r in results.items() if d == damping]
         if chosen:
-            path = write_recording(out / f"validation_zeta{damping:g}.rrd", chosen)
+            # a row that names its damping goes to that recording only
+            shown = [row for row in rows if row.get("damping", damping) == damping]
+            path = write_recording(out / f"validation_zeta{damping:g}.rrd", chosen, agreement=shown,
+                                   title=f"Validation, material damping {damping:g}")
             recordings[f"{damping:g}"] = str(path)
             for run in runs:
                 if run["damping"] == damping:
                     run["rrd"] = str(path)
     if results:
         save_arrays(out / "validation.npz", list(results.values()))
-    checks = agreement(results, frequencies)
     return {
         "duration": duration,
         "plants": plants,
         "unavailable": unavailable,
         "frequencies": frequencies,
         "runs": runs,
-        "agreement": [c.row() for c in checks],
+        "agreement": rows,
         "recordings": recordings,
         "interrupted": interrupted,
     }, results
