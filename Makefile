@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export EXUDYN_NO_USER_SETTINGS := 1
 export MPLBACKEND := Agg
 
-.PHONY: validate test test-long bench golden clean
+.PHONY: validate test test-long bench golden viewer-check clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,12 @@ bench: $(STAMP)
 
 golden: $(STAMP)
 	$(PY) -m harness golden
+
+# Not part of `make test` (it needs a browser): serves logs/validate/*.rrd with Rerun's web viewer on
+# 127.0.0.1, screenshots every tab in headless Chromium (apt-get installs it when missing) into
+# logs/viewer-check/ and fails on a blank screenshot or a view without data. Run `make validate` first.
+viewer-check: $(STAMP)
+	$(PY) -m harness.output.viewer_check $(RRD)
 
 clean:
 	rm -rf $(VENV) logs/*/ .pytest_cache
