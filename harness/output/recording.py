@@ -187,11 +187,11 @@ def scheme_tab(layout: Layout, scheme: str) -> rrb.Container:
     beam = rrb.Spatial2DView(
         origin=f"/{scheme}/{BEAM}", name=f"Beam along the spin axis, deflection x{layout.beam_scale:.3g}",
         visual_bounds=rrb.VisualBounds2D(x_range=[-0.04 * layout.beam_length, 1.04 * layout.beam_length],
-                                         y_range=[-1.6 * BEAM_DISPLAY_DEFLECTION * layout.beam_length,
-                                                  1.6 * BEAM_DISPLAY_DEFLECTION * layout.beam_length]))
+                                         y_range=[-1.3 * BEAM_DISPLAY_DEFLECTION * layout.beam_length,
+                                                  1.3 * BEAM_DISPLAY_DEFLECTION * layout.beam_length]))
     return rrb.Vertical(
         rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*energies, observer, row_shares=[1] * len(energies) + [2])),
-        beam, row_shares=[3, 1], name=scheme)
+        beam, row_shares=[5, 2], name=scheme)
 
 
 def overview_tab(layout: Layout) -> rrb.Container:
@@ -295,11 +295,12 @@ def _log_beam_frame(rec: rr.RecordingStream, layout: Layout, scheme: str) -> Non
     length = layout.beam_length
     height = BEAM_DISPLAY_DEFLECTION * length
     rec.log(f"/{scheme}/{BEAM}/undeformed",
-            rr.LineStrips2D([[[0.0, 0.0], [length, 0.0]]], colors=[UNDEFORMED_COLOUR], radii=[rr.Radius.ui_points(3.0)],
-                            labels=[f"undeformed (deflection drawn x{layout.beam_scale:.3g})"], show_labels=True), static=True)
+            rr.LineStrips2D([[[0.0, 0.0], [length, 0.0]]], colors=[UNDEFORMED_COLOUR], radii=[rr.Radius.ui_points(3.0)]), static=True)
+    # a key in one row above the beam: each plant's colour, and what the faint line is
+    labels = [*layout.plants, f"undeformed; deflection drawn x{layout.beam_scale:.3g}"]
     rec.log(f"/{scheme}/{BEAM}/key",
-            rr.Points2D([[0.02 * length, -height * (1.4 - 0.3 * i)] for i in range(len(layout.plants))],
-                        colors=[plant_colour(p)[1] for p in layout.plants], labels=list(layout.plants),
+            rr.Points2D([[length * (0.02 + 0.16 * i), -1.1 * height] for i in range(len(labels))],
+                        colors=[plant_colour(p)[1] for p in layout.plants] + [UNDEFORMED_COLOUR[:3]], labels=labels,
                         radii=[rr.Radius.ui_points(4.0)], show_labels=True), static=True)
 
 

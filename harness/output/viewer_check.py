@@ -32,7 +32,7 @@ import numpy as np
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                   "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--hide-scrollbars")
+                  "--disable-sync", "--hide-scrollbars", "--disable-crash-reporter", "--disable-breakpad")
 WINDOW = (1600, 1000)  # CSS pixels of the page
 LOAD_TIMEOUT = 600.0  # s for a recording to load under SwiftShader on 2 busy cores (tens of seconds when idle)
 TAB_TIMEOUT = 120.0  # s for a tab to draw after its title is clicked
@@ -311,11 +311,16 @@ def tab_centres(image: np.ndarray, count: int) -> list[tuple[float, float]]:
 
 
 def content_area(image: np.ndarray) -> tuple[int, int, int, int]:
-    """Pixels of the tab's content: below the tab bar, above the time panel's top border."""
+    """Pixels of the tab's content: below the tab bar, above the time panel's top border (the first
+    row drawn in the top panel's border colour in the bottom fifth: the expanded time panel is
+    ~15 % of the height, and no split of these blueprints lies that low)."""
     _, bar_bottom = tab_bar(image)
     height = image.shape[0]
-    borders = [y for y in _separators(image) if 0.6 * height < y < height - 40]
-    return 0, bar_bottom + 4, image.shape[1], (borders[0] if borders else height)
+    separators = _separators(image)
+    rows = np.median(image, axis=1)
+    border = rows[separators[0]]
+    bottom = next((y for y in separators if y > 0.78 * height and np.abs(rows[y] - border).sum() <= 3), height)
+    return 0, bar_bottom + 4, image.shape[1], bottom
 
 
 def _view_pixels(image: np.ndarray, area: tuple[int, int, int, int], view: View) -> np.ndarray:
@@ -389,8 +394,12 @@ def _blueprint_sender(path: Path, grpc: int):
 
     from harness.output.recording import APPLICATION_ID, blueprint, read_layout
 
+    from rerun.chunk import RrdReader
+
     layout = read_layout(path)
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id=f"viewer-check-{path.stem}")
+    # the recording's own id, so the viewer keeps showing its data under the new blueprint
+    recording_id = RrdReader(str(path)).recordings()[0].recording_id
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     stream.connect_grpc(f"rerun+http://127.0.0.1:{grpc}/proxy")
 
     def send(index: int) -> None:
@@ -472,6 +481,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no such recording: {', '.join(missing)}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so the viewer and browser are stopped on the way out
     browser = chromium()
     failures = []
     for path in recordings:
