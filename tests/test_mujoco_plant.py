@@ -114,7 +114,7 @@ def test_tip_load_static_and_nodal_field_match_fe():
     plant, fe = MuJoCoPlant(spec), FEPlant(spec, elements=24)
     y, info = plant.reset(TipLoad(10.0))
     y_fe, _ = fe.reset(TipLoad(10.0))
-    assert info == {"time": 0.0}
+    assert info == {"time": 0.0, "tip_force": 10.0}
     assert y[0] == pytest.approx(y_fe[0], rel=3e-3)
     field, field_fe = plant.nodal_field(), fe.nodal_field()
     assert field.w[-1] == pytest.approx(y[0], rel=1e-12)

@@ -1,4 +1,4 @@
-"""`python -m harness run`: one plant against one controller scheme, recorded."""
+"""`python -m harness run [STUDY.toml]`: one plant against one controller scheme, recorded (a study's values, options overriding them)."""
 
 from __future__ import annotations
 
