@@ -1,6 +1,11 @@
 """Closed-loop cost per plant: wall seconds per simulated second, and the harness overhead as
-the ratio of a closed-loop run (controller, projection buffers) to the same plant stepped with
-zero force and no controller or logging, in one process."""
+the ratio of a closed-loop run's loop (controller, recording, nodal fields; the fused recurrence
+for the linear plants) to the plant alone, in one process. Goal: at most 1.10 for every plant.
+
+The plant alone is, for the linear plants (fe, modal), their bare recurrence x_{k+1} = Phi x_k +
+Gamma F_k in a Python loop (what LinearPlant.step computes, without output or checks); for
+Exudyn and MuJoCo, plant.step() with zero force (the simulator's steps with the plant's sensor
+read-out and divergence check, nothing of the harness). Best of REPEAT, to damp other load."""
 
 import sys
 import time
@@ -13,30 +18,47 @@ from plants.protocol import TipLoad
 from plants.registry import PlantUnavailable, make_plant
 
 DURATION = 0.5
+REPEAT = 3
+GOAL = 1.10
 
 
 def bare(plant, steps: int) -> float:
+    """Seconds for ``steps`` control periods of the plant alone (see the module docstring)."""
     plant.reset(TipLoad())
-    zero = np.zeros(1)
+    zero = np.zeros(len(plant.spec.layout.actuator_x))
+    lin = plant.linearise()
     started = time.perf_counter()
-    for _ in range(steps):
-        plant.step(zero)
+    if lin is not None and lin.exact:
+        Phi, Gamma, x = lin.Phi, lin.Gamma, plant.snapshot()
+        for _ in range(steps):
+            x = Phi @ x + Gamma @ zero
+    else:
+        for _ in range(steps):
+            plant.step(zero)
     return time.perf_counter() - started
 
 
-def main(plants: list[str]) -> None:
-    print(f"{'plant':>7} {'physics step [us]':>18} {'closed loop [s/s]':>18} {'bare steps [s/s]':>17} {'overhead ratio':>15}")
+def overheads(plants: list[str], duration: float = DURATION, repeat: int = REPEAT) -> dict[str, tuple[float, float, float]]:
+    """plant -> (closed-loop s/s, bare s/s, ratio), each the best of ``repeat``."""
+    out = {}
     for name in plants:
-        scenario = Scenario(plant=name, duration=DURATION)
+        scenario = Scenario(plant=name, duration=duration)
         try:
             plant = make_plant(name, scenario.plant_spec())
         except PlantUnavailable as error:
             print(f"{name:>7} unavailable: {error}")
             continue
-        t_bare = bare(plant, scenario.steps)
-        result = run_closed_loop(scenario, plant=plant)
-        print(f"{name:>7} {plant.physics_step * 1e6:>18.1f} {result.wall_s / DURATION:>18.2f} {t_bare / DURATION:>17.2f} "
-              f"{result.wall_s / t_bare:>15.2f}")
+        t_bare = min(bare(plant, scenario.steps) for _ in range(repeat))
+        t_loop = min(run_closed_loop(scenario, plant=plant).wall_s for _ in range(repeat))
+        plant.close()
+        out[name] = (t_loop / duration, t_bare / duration, t_loop / t_bare)
+    return out
+
+
+def main(plants: list[str]) -> None:
+    print(f"{'plant':>7} {'closed loop [s/s]':>18} {'plant alone [s/s]':>18} {'overhead ratio':>15}  goal <= {GOAL:.2f}")
+    for name, (loop, alone, ratio) in overheads(plants).items():
+        print(f"{name:>7} {loop:>18.3f} {alone:>18.3f} {ratio:>15.3f}  {'ok' if ratio <= GOAL else 'MISSED'}")
 
 
 if __name__ == "__main__":

@@ -55,38 +55,12 @@ def discrete_closed_loop(plant: LinearSystem, controller: DigitalController) -> 
     return transition_closed_loop(*zoh(plant.A, plant.B, controller.control_period), plant.C, controller)
 
 
-def controller_state_space(controller: DigitalController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The DigitalController as a discrete system from measurement to applied force:
-    xi_{k+1} = Ac xi_k + Bc y_k, F_k = Cc xi_k, xi = [xhat; forces pending] (the observer is fed
-    the force actually applied, as the runtime does)."""
-    K, Ad, Bd, Ld, C_s = controller.K, controller.Ad, controller.Bd, controller.Ld, controller.C
-    s, a, d = Ad.shape[0], K.shape[0], controller.delay_samples
-    if d == 0:
-        return Ad - Bd @ K - Ld @ C_s, Ld, -K
-    size = s + d * a
-    Ac = np.zeros((size, size))
-    oldest = slice(s, s + a)  # the force applied now
-    Ac[:s, :s], Ac[:s, oldest] = Ad - Ld @ C_s, Bd
-    for j in range(d - 1):  # the queue moves one place per period
-        Ac[s + j * a : s + (j + 1) * a, s + (j + 1) * a : s + (j + 2) * a] = np.eye(a)
-    Ac[s + (d - 1) * a :, :s] = -K  # newest command, applied d periods later
-    Bc = np.vstack([Ld, np.zeros((d * a, Ld.shape[1]))])
-    Cc = np.zeros((a, size))
-    Cc[:, oldest] = np.eye(a)
-    return Ac, Bc, Cc
-
-
-def is_null(controller: DigitalController) -> bool:
-    """Scheme "off": its internal model never leaves zero, so it adds no states to a loop."""
-    return not (controller.K.any() or controller.Ld.any())
-
-
 def transition_closed_loop(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController) -> np.ndarray:
     """Transition matrix of a discrete plant x+ = Phi x + Gamma F, y = C x (force held over the
     period) closed by the DigitalController."""
-    if is_null(controller):
+    if controller.is_null:
         return Phi
-    Ac, Bc, Cc = controller_state_space(controller)
+    Ac, Bc, Cc = controller.state_space()
     return np.block([[Phi, Gamma @ Cc], [Bc @ C, Ac]])
 
 
@@ -272,17 +246,17 @@ def loop_response(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller:
     if Gamma.shape[1] != 1 or C.shape[0] != 1:
         raise InputError(f"loop margins need one actuator and one sensor, got {Gamma.shape[1]} and {C.shape[0]}")
     z = np.exp(1j * np.asarray(omega) * controller.control_period)
-    if is_null(controller):
+    if controller.is_null:
         return np.zeros(len(z), complex)
     plant = _response(Phi, Gamma, C, z)
-    return -_response(*controller_state_space(controller), z) * plant
+    return -_response(*controller.state_space(), z) * plant
 
 
 def loop_margins(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray,
                  controller: DigitalController) -> tuple[Margins, np.ndarray, np.ndarray]:
     """Margins of the loop broken at the actuator (python-control's stability_margins on the exact
     frequency response), with the frequencies and L used."""
-    matrices = [Phi] if is_null(controller) else [Phi, controller_state_space(controller)[0]]
+    matrices = [Phi] if controller.is_null else [Phi, controller.state_space()[0]]
     omega = loop_frequencies(matrices, controller.control_period)
     L = loop_response(Phi, Gamma, C, controller, omega)
     if not np.any(L):

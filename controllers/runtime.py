@@ -46,18 +46,54 @@ class DigitalController:
             self.Ld = placement_gain(self.Ad, self.C, np.exp(design.observer_poles * self.control_period))
         else:  # scheme "off": the estimate stays at zero
             self.Ld = np.zeros_like(design.observer_gain)
-        # step() does two small products on preallocated buffers: command = -G_c xhat_k, then
-        # xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k]; two buffers alternate.
         n, n_act = design.A_s.shape[0], self.K.shape[0]
-        self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
-        self._negK = -self.K
-        self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
-        self._x = [b[:n] for b in self._buffers]
-        self._f = [b[n : n + n_act] for b in self._buffers]
-        self._y = [b[n + n_act :] for b in self._buffers]
-        self._command = np.zeros(n_act)
         self._pending = np.zeros((self.delay_samples, n_act))
+        self._current = 0
+        if self.saturation is None:
+            # Linear: one product per step, [F_{k+1}; xi_{k+1}] = [[Cc Ac, Cc Bc], [Ac, Bc]] [xi_k; y_k]
+            # on two alternating buffers [F_k, xi_k, y_k] (see state_space()).
+            Ac, Bc, Cc = self.state_space()
+            self._update = np.block([[Cc @ Ac, Cc @ Bc], [Ac, Bc]])
+            self._buffers = [np.zeros(n_act + self._update.shape[1]) for _ in range(2)]
+            self._x = [b[n_act : n_act + n] for b in self._buffers]
+            self._f = [b[:n_act] for b in self._buffers]
+            self._y = [b[n_act + Ac.shape[0] :] for b in self._buffers]
+            self._xi_at, self._y_at = n_act, n_act + Ac.shape[0]
+        else:
+            # Saturated: command = clip(-G_c xhat_k), then xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k].
+            self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
+            self._negK = -self.K
+            self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
+            self._x = [b[:n] for b in self._buffers]
+            self._f = [b[n : n + n_act] for b in self._buffers]
+            self._y = [b[n + n_act :] for b in self._buffers]
+            self._command = np.zeros(n_act)
         self.reset()
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The unsaturated controller as a discrete system from measurement to applied force:
+        xi_{k+1} = Ac xi_k + Bc y_k, F_k = Cc xi_k, xi = [xhat; forces pending] (the observer is fed
+        the force actually applied)."""
+        K, Ad, Bd, Ld, C_s = self.K, self.Ad, self.Bd, self.Ld, self.C
+        s, a, d = Ad.shape[0], K.shape[0], self.delay_samples
+        if d == 0:
+            return Ad - Bd @ K - Ld @ C_s, Ld, -K
+        size = s + d * a
+        Ac = np.zeros((size, size))
+        oldest = slice(s, s + a)  # the force applied now
+        Ac[:s, :s], Ac[:s, oldest] = Ad - Ld @ C_s, Bd
+        for j in range(d - 1):  # the queue moves one place per period
+            Ac[s + j * a : s + (j + 1) * a, s + (j + 1) * a : s + (j + 2) * a] = np.eye(a)
+        Ac[s + (d - 1) * a :, :s] = -K  # newest command, applied d periods later
+        Bc = np.vstack([Ld, np.zeros((d * a, Ld.shape[1]))])
+        Cc = np.zeros((a, size))
+        Cc[:, oldest] = np.eye(a)
+        return Ac, Bc, Cc
+
+    @property
+    def is_null(self) -> bool:
+        """Scheme "off": its internal model never leaves zero, so it adds no states to a loop."""
+        return not (self.K.any() or self.Ld.any())
 
     @property
     def estimate(self) -> np.ndarray:
@@ -76,10 +112,15 @@ class DigitalController:
     def step(self, y: np.ndarray) -> np.ndarray:
         """Take the measurement y_k, return the force F_k held over the next period."""
         k = self._current
+        if self.saturation is None:
+            buffer, y_at = self._buffers[k], self._y_at
+            buffer[y_at:] = y
+            np.dot(self._update, buffer[self._xi_at :], out=self._buffers[1 - k][:y_at])
+            self._current = 1 - k
+            return buffer[: self._xi_at].copy()
         command, force = self._command, self._f[k]
         np.dot(self._negK, self._x[k], out=command)
-        if self.saturation is not None:
-            np.clip(command, -self.saturation, self.saturation, out=command)
+        np.clip(command, -self.saturation, self.saturation, out=command)
         if self.delay_samples:
             force[:] = self._pending[self._head]
             self._pending[self._head] = command

@@ -449,7 +449,7 @@ class ExudynPlant:
         self._steps = 0
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._run(lambda: self._solver.InitializeSolver(self._mbs, self._settings), 0.0)
-        return self._sensor_map @ self._rotating_field()[0], {"time": 0.0}
+        return self._sensor_map @ self._rotating_field(self._mbs.systemData.GetODE2Coordinates())[0], {"time": 0.0}
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         """Advance one control period with the actuator forces [N] held constant."""
@@ -470,7 +470,7 @@ class ExudynPlant:
         self._solver.it = it
         self._run(lambda: self._solver.SolveSteps(self._mbs, self._settings), time)
         self._steps += 1
-        value = self._rotating_field()[0]
+        value = self._rotating_field(self._mbs.systemData.GetODE2Coordinates())[0]
         check_finite(NAME, time, value[0::2], self.spec.divergence_bound)
         return self._sensor_map @ value, {"time": time}
 
@@ -489,26 +489,30 @@ class ExudynPlant:
         self._solver = None
         raise PlantDiverged(NAME, time, reason)
 
-    def _rotating_field(self, rates: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
-        """Nodal (w, w') pairs, interleaved, in the rotating (hub) frame; with their rates if asked."""
-        sd = self._mbs.systemData
-        q = sd.GetODE2Coordinates()
-        theta = q[self._hub + 2]
-        c, s = math.cos(theta), math.sin(theta)
-        r = self._q_ref + q[self._beam]  # alternate position and slope vectors
-        value = -s * r[0::2] + c * r[1::2]
-        if not rates:
+    def _rotating_field(self, q: np.ndarray, v: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Nodal (w, w') pairs, interleaved, in the rotating (hub) frame, of ODE2 coordinates q
+        (..., n) and, with their rates v, the rates too."""
+        theta = q[..., self._hub + 2, None]
+        c, s = np.cos(theta), np.sin(theta)
+        r = self._q_ref + q[..., self._beam]  # alternate position and slope vectors
+        value = -s * r[..., 0::2] + c * r[..., 1::2]
+        if v is None:
             return value, None
-        v = sd.GetODE2Coordinates_t()
-        dr = v[self._beam]
-        return value, -s * dr[0::2] + c * dr[1::2] - v[self._hub + 2] * (c * r[0::2] + s * r[1::2])
+        dr = v[..., self._beam]
+        return value, -s * dr[..., 0::2] + c * dr[..., 1::2] - v[..., self._hub + 2, None] * (c * r[..., 0::2] + s * r[..., 1::2])
 
-    def nodal_field(self) -> NodalField:
+    def snapshot(self) -> np.ndarray:
+        """[q; q_t]: the ODE2 coordinates and their rates (inertial frame)."""
+        sd = self._mbs.systemData
+        return np.concatenate([sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()])
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField:
         """w, w' and their rates at the design nodes (rotating frame), Hermite-interpolated from the
         ANCF nodes, which is exact: the cable's position field is cubic Hermite in x."""
-        value, rate = self._rotating_field(rates=True)
+        q, v = np.split(snapshots, 2, axis=-1)
+        value, rate = self._rotating_field(q, v)
         w_map, slope_map = self._field_maps
-        return NodalField(w=w_map @ value, slope=slope_map @ value, w_rate=w_map @ rate, slope_rate=slope_map @ rate)
+        return NodalField(w=value @ w_map.T, slope=value @ slope_map.T, w_rate=rate @ w_map.T, slope_rate=rate @ slope_map.T)
 
     def linearise(self) -> None:
         """No linear model yet: the runner falls back to the simulated energy."""

@@ -10,6 +10,7 @@ axial force).
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 from scipy import linalg
@@ -19,7 +20,7 @@ from plants.beam import DESIGN_ELEMENTS, Layout
 from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
 from plants.linear import LinearPlant
 from plants.modal import ModalModel, modal_model
-from plants.protocol import Impulse, InitialCondition, PlantSpec, TipLoad, check_finite, mode_table
+from plants.protocol import Impulse, InitialCondition, Linearisation, PlantSpec, TipLoad, check_finite, mode_table
 
 FE_PLANT_ELEMENTS = 24  # twice the design mesh: more modes and true spillover, as a real structure has
 
@@ -88,6 +89,10 @@ class FEPlant(LinearPlant):
         if isinstance(initial, Impulse):
             return np.concatenate([spd_solve(self.fe.M, self.fe.point_vector(initial.x) * initial.impulse), np.zeros(n)])
         return super().initial_state(initial)
+
+    def linearise(self) -> Linearisation:
+        """At the final spin rate; the spin-up path steps a time-varying model, so not exact."""
+        return replace(super().linearise(), exact=self.spec.spin.constant)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:

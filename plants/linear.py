@@ -80,13 +80,15 @@ class LinearPlant:
     def time(self) -> float:
         return self.steps_taken * self.spec.control_period
 
-    def nodal_field(self) -> NodalField:
-        v, n = self.field @ self.state, self.field.shape[0] // 4
-        return NodalField(v[:n], v[n : 2 * n], v[2 * n : 3 * n], v[3 * n :])
+    def snapshot(self) -> np.ndarray:
+        return self.state.copy()
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField:
+        return NodalField.stacked(snapshots @ self.field.T)
 
     def linearise(self) -> Linearisation:
         """Exact: the plant is its own linear model, stepped by its exact ZOH."""
-        return Linearisation(Phi=self.Phi, Gamma=self.Gamma, C=self.C, A=self.A, B=self.B)
+        return Linearisation(Phi=self.Phi, Gamma=self.Gamma, C=self.C, A=self.A, B=self.B, exact=True)
 
     def close(self) -> None:
         pass

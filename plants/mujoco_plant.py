@@ -370,19 +370,24 @@ class MuJoCoPlant:
         self._check(y)
         return y, {"time": self.time}
 
-    def nodal_field(self) -> NodalField:
+    def snapshot(self) -> np.ndarray:
+        """[qpos; qvel] of the chain (hub joint first)."""
+        return np.concatenate([self.data.qpos, self.data.qvel])
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField:
         """(w, w') at the design nodes from the chain: w is the rotating-frame y of the material
         point x on the rigid body holding it, w' that body's angle. With N a multiple of the
         design elements every node is a body centre, where the body angle is the midpoint-rule
         estimate of the slope (O(l^2)); the clamp node is on the welded half division: zero."""
-        phi = np.cumsum(self.data.qpos[1:])
-        phi_rate = np.cumsum(self.data.qvel[1:])
+        qpos, qvel = np.split(snapshots, [self.model.nq], axis=-1)
+        phi = np.cumsum(qpos[..., 1:], axis=-1)
+        phi_rate = np.cumsum(qvel[..., 1:], axis=-1)
         body, inside = self._field_body, self._field_body >= 0
         return NodalField(
-            w=self._field_levers @ np.sin(phi),
-            slope=np.where(inside, phi[body], 0.0),
-            w_rate=self._field_levers @ (np.cos(phi) * phi_rate),
-            slope_rate=np.where(inside, phi_rate[body], 0.0),
+            w=np.sin(phi) @ self._field_levers.T,
+            slope=np.where(inside, phi[..., body], 0.0),
+            w_rate=(np.cos(phi) * phi_rate) @ self._field_levers.T,
+            slope_rate=np.where(inside, phi_rate[..., body], 0.0),
         )
 
     def linearise(self) -> None:
@@ -444,7 +449,7 @@ class MuJoCoPlant:
 
     def _joint_angles(self, shape: np.ndarray) -> np.ndarray:
         """Joint angles giving each body the slope of the Hermite interpolant of (w, w') at its
-        centre: the inverse of nodal_field's slope rule (measured round trip at N = 24 for the
+        centre: the inverse of nodal_fields' slope rule (measured round trip at N = 24 for the
         12-element design modes 1-3: slope 0.003 / 0.03 / 0.13 %, w 0.06 / 0.5 / 1.5 %, the w
         error being the welded root half division)."""
         field_x = np.asarray(self.spec.layout.field_x)

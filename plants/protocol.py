@@ -6,10 +6,12 @@ A plant is constructed from a :class:`PlantSpec` (beam, spin, control period, da
 (zero-order hold), applied perpendicular to the undeformed beam in the rotating frame.
 Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` holds the
 transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
-``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
-at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
-``linearise()`` returns the plant's own linear model about its spinning steady state (or None
-for a plant that has none), from which the harness takes its stability verdict.
+``{"time": t}``. ``snapshot()`` copies the plant's state (a flat vector in the plant's own
+co-ordinates: cheap, the runner records one per control step) and ``nodal_fields(snapshots)``
+maps stacked snapshots to the transverse displacement, slope and their rates at the design-mesh
+nodes (``spec.layout.field_x``) in the rotating frame, for modal projection, after the run in one
+call. ``linearise()`` returns the plant's own linear model about its spinning steady state (or
+None for a plant that has none), from which the harness takes its stability verdict.
 """
 
 from __future__ import annotations
@@ -87,12 +89,28 @@ InitialCondition = TipLoad | ModalDisplacement | Impulse
 @dataclass
 class NodalField:
     """Transverse displacement w [m], slope w' [rad] and their rates at the design nodes,
-    in the rotating frame, relative to the undeformed (straight) beam."""
+    in the rotating frame, relative to the undeformed (straight) beam: arrays (..., n_nodes),
+    one row per snapshot."""
 
     w: np.ndarray
     slope: np.ndarray
     w_rate: np.ndarray
     slope_rate: np.ndarray
+
+    @classmethod
+    def stacked(cls, values: np.ndarray) -> NodalField:
+        """From (..., 4 n_nodes) rows [w, w', w_rate, w'_rate]."""
+        return cls(*np.split(values, 4, axis=-1))
+
+    def stack(self) -> np.ndarray:
+        """(..., 4, n_nodes): w, w', w_rate, w'_rate."""
+        return np.stack([self.w, self.slope, self.w_rate, self.slope_rate], -2)
+
+
+def nodal_field(plant: Plant) -> NodalField:
+    """The plant's nodal field now (one snapshot), arrays (n_nodes,)."""
+    field = plant.nodal_fields(plant.snapshot()[None])
+    return NodalField(field.w[0], field.slope[0], field.w_rate[0], field.slope_rate[0])
 
 
 @dataclass(frozen=True)
@@ -101,13 +119,16 @@ class Linearisation:
 
     As integrated, over one control period with the force held: x_{k+1} = Phi x_k + Gamma F_k,
     y_k = C x_k. Where the plant has it, the continuous physics x' = A x + B F as well (its exact
-    zero-order hold is what an ideal integrator would give)."""
+    zero-order hold is what an ideal integrator would give). ``exact``: step() is this recurrence
+    on the state snapshot() returns, with nothing else (no nonlinearity, no time-varying spin), so
+    a closed loop around the plant may run as one recurrence."""
 
     Phi: np.ndarray
     Gamma: np.ndarray
     C: np.ndarray
     A: np.ndarray | None = None
     B: np.ndarray | None = None
+    exact: bool = False
 
 
 def mode_table(lam: np.ndarray, axial_lam: np.ndarray, scale: float, zeta: np.ndarray | None = None) -> dict:
@@ -132,7 +153,9 @@ class Plant(Protocol):
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]: ...
 
-    def nodal_field(self) -> NodalField: ...
+    def snapshot(self) -> np.ndarray: ...
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField: ...
 
     def linearise(self) -> Linearisation | None: ...
 

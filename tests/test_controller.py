@@ -270,8 +270,7 @@ def test_loop_margins_of_a_delayed_integrator_match_the_analytic_answer():
 
     T, k = 1e-3, 200.0
     # controller xi+ = y, F = -xi: H(z) = -1/z, so L = -H P = P / z
-    delay = SimpleNamespace(control_period=T, delay_samples=0, K=np.eye(1), Ld=np.eye(1), Ad=np.zeros((1, 1)),
-                            Bd=np.zeros((1, 1)), C=np.zeros((1, 1)))
+    delay = SimpleNamespace(control_period=T, is_null=False, state_space=lambda: (np.zeros((1, 1)), np.eye(1), -np.eye(1)))
     margins, _, _ = loop_margins(np.eye(1), np.array([[k * T]]), np.eye(1), delay)
     kT = k * T
     assert margins.gain_margin_db == pytest.approx(-20 * np.log10(kT), rel=1e-9)

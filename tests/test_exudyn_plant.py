@@ -8,7 +8,7 @@ from plants.beam import Beam, InputError, Spin
 from plants.exudyn_plant import ExudynPlant, kelvin_voigt_beta, modes
 from plants.fe_model import natural_frequencies
 from plants.fe_plant import FEPlant
-from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipLoad
+from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipLoad, nodal_field
 
 BEAM = Beam()
 SPIN = Spin(3 * BEAM.frequency_scale)
@@ -67,7 +67,7 @@ def test_damping_is_calibrated_on_the_first_mode():
 def test_steady_state_start_has_a_small_transient():
     plant = ExudynPlant(PlantSpec(spin=SPIN))
     tip = tip_history(plant, TipLoad(0.0), 2000)  # 0.1 s, no load, no control
-    field = plant.nodal_field()
+    field = nodal_field(plant)
     plant.close()
     # the numerical transient of the mapped static equilibrium: 1.4 um at 25 us (~h^2)
     assert np.abs(tip).max() < 5e-6
@@ -106,7 +106,7 @@ def test_impulse_gives_the_fe_velocity_field():
     exudyn, fe = ExudynPlant(spec), FEPlant(spec, elements=12)
     exudyn.reset(initial)
     fe.reset(initial)
-    a, b = exudyn.nodal_field(), fe.nodal_field()
+    a, b = nodal_field(exudyn), nodal_field(fe)
     exudyn.close()
     # same Hermite transverse mass (ANCF's is M^ (x) I2), so M^-1 J agrees to round-off
     scale = np.abs(b.w_rate).max()
@@ -122,7 +122,7 @@ def test_modal_displacement_round_trips_through_the_nodal_field(elements):
     shape = np.stack([1e-3 * (x**2 - x**3 / 3), 1e-3 * (2 * x - x**2)], -1)  # clamped at x = 0
     plant = ExudynPlant(spec, elements=elements)
     plant.reset(ModalDisplacement(mode=1, shape=shape))
-    field = plant.nodal_field()
+    field = nodal_field(plant)
     plant.close()
     np.testing.assert_allclose(field.w, shape[:, 0], rtol=0, atol=1e-15)
     np.testing.assert_allclose(field.slope, shape[:, 1], rtol=0, atol=1e-15)

@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from harness.output.recording import read_scalars, write_recording
 from harness.closed_loop.runner import run_closed_loop
 from harness.closed_loop.scenario import Scenario
-from plants.protocol import DEFAULT_CONTROL_PERIOD, NodalField, Plant, PlantDiverged, PlantSpec, TipLoad
+from plants.protocol import DEFAULT_CONTROL_PERIOD, NodalField, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field
 from plants.registry import PLANTS, make_plant
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +35,7 @@ def test_plant_protocol_conformance(name):
     y, info = plant.reset(TipLoad())
     assert y.shape == (1,) and info["time"] == 0.0
     assert 1e-4 < y[0] < 1e-2  # a 10 N tip load deflects the default beam by ~1 mm
-    field = plant.nodal_field()
+    field = nodal_field(plant)
     assert isinstance(field, NodalField)
     for values in (field.w, field.slope, field.w_rate, field.slope_rate):
         assert values.shape == (13,)
@@ -86,6 +87,92 @@ def test_recording_round_trip(tmp_path):
     assert "verified without error" in verify.stdout + verify.stderr
 
 
+class Stepped:
+    """A linear plant that the runner steps (its linearisation is marked not exact)."""
+
+    def __init__(self, plant) -> None:
+        self._plant = plant
+
+    def __getattr__(self, name: str):
+        return getattr(self._plant, name)
+
+    def linearise(self):
+        return replace(self._plant.linearise(), exact=False)
+
+
+def assert_same_run(fused, stepped, rtol: float) -> None:
+    """Two runs agree to round-off: every per-step array, relative to its largest entry."""
+    assert fused.steps == stepped.steps and fused.interrupted == stepped.interrupted
+    assert (fused.diverged is None) == (stepped.diverged is None)
+    if fused.diverged is not None:
+        assert str(fused.diverged) == str(stepped.diverged)
+    for name in ("time", "tip", "force", "estimate", "observer_error", "modal_state", "field", "controlled_energy",
+                 "residual_energy", "vibration_energy"):
+        a, b = getattr(fused, name), getattr(stepped, name)
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(a, b, rtol=0, atol=rtol * max(np.abs(b).max(), 1e-300), err_msg=name)
+
+
+# Measured worst relative differences, fused against stepped, 0.05 s runs: fe 1e-11 (the nodal
+# field; the stiff FE modes carry ~1e-8 m/s rate round-off), modal 2e-15 (energies 4e-12, a
+# quadratic form of the stiff design mesh): 100 x margin on the field, 10 x on the energies.
+FUSED_RTOL = {"fe": 1e-9, "modal": 1e-10}
+
+
+@pytest.mark.parametrize("plant", ["fe", "modal"])
+@pytest.mark.parametrize("options", [{}, {"scheme": "off"}, {"scheme": "nonrotating", "damping": 0.0},
+                                     {"delay_samples": 1, "actuator_gain": 1.3, "sensor_gain": 0.8},
+                                     {"sensor_noise": 1e-5, "seed": 3, "delay_samples": 1}])
+def test_fused_loop_is_the_stepping_loop(plant, options):
+    """Linear plant + unsaturated controller run as one recurrence: the same run as stepping both."""
+    scenario = Scenario(plant=plant, duration=0.05, **options)
+    linear = make_plant(plant, scenario.plant_spec())
+    assert_same_run(run_closed_loop(scenario, plant=linear), run_closed_loop(scenario, plant=Stepped(linear)),
+                    FUSED_RTOL[plant])
+
+
+def test_fused_loop_diverges_where_stepping_does():
+    """A 10^4 actuator gain behind a one-sample delay destabilises the loop (abscissa ~1500 1/s): both
+    loops stop at the same step with the same error."""
+    scenario = Scenario(plant="modal", duration=0.05, actuator_gain=1e4, delay_samples=1)
+    linear = make_plant("modal", scenario.plant_spec())
+    fused, stepped = run_closed_loop(scenario, plant=linear), run_closed_loop(scenario, plant=Stepped(linear))
+    assert fused.diverged is not None and 1 < fused.steps < scenario.steps
+    assert_same_run(fused, stepped, 1e-6)  # growing: round-off grows with it
+    summary = fused.summary()
+    assert summary["diverged"] and not summary["stable"] and summary["diverged_at"] == pytest.approx((fused.steps + 1) * 5e-5)
+    assert np.abs(fused.tip).max() <= scenario.plant_spec().divergence_bound  # the kept rows are within the bound
+
+
+def test_fused_loop_keeps_an_exact_prefix_on_ctrl_c_and_on_its_deadline():
+    import signal
+    import time
+
+    scenario = Scenario(plant="modal", duration=20.0)
+    full = run_closed_loop(scenario)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.2 * full.wall_s)
+        cut = run_closed_loop(scenario)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    late = run_closed_loop(scenario, deadline=time.perf_counter())
+    for partial in (cut, late):
+        assert 0 < partial.steps < scenario.steps
+        for name in ("time", "estimate"):  # rows of the recurrence itself: bitwise
+            np.testing.assert_array_equal(getattr(partial, name), getattr(full, name)[: partial.steps + 1], err_msg=name)
+        for name in ("tip", "force", "field"):  # products over the rows: BLAS blocks a shorter array differently
+            a, b = getattr(partial, name), getattr(full, name)[: partial.steps + 1]
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * np.abs(b).max(), err_msg=name)
+    assert cut.interrupted and cut.diverged is None
+    assert late.summary()["diverged"] and "wall-time limit" in str(late.diverged)
+
+
 def test_divergence_keeps_what_ran(tmp_path):
     scenario = Scenario(duration=0.01)
     plant = make_plant("fe", scenario.plant_spec())
@@ -97,7 +184,7 @@ def test_divergence_keeps_what_ran(tmp_path):
         return real_step(force)
 
     plant.step = failing_step
-    result = run_closed_loop(scenario, plant=plant)
+    result = run_closed_loop(scenario, plant=Stepped(plant))
     assert result.diverged is not None and result.steps == 50  # every completed step is kept
     summary = result.summary()
     assert summary["diverged"] and not summary["stable"] and summary["diverged_at"] == pytest.approx(50 * DEFAULT_CONTROL_PERIOD)
@@ -116,7 +203,7 @@ def test_interrupted_run_keeps_what_ran():
         return real_step(force)
 
     plant.step = interrupting_step
-    result = run_closed_loop(scenario, plant=plant)
+    result = run_closed_loop(scenario, plant=Stepped(plant))
     assert result.interrupted and result.steps == 20 and not result.summary()["stable"]
 
 

@@ -13,7 +13,7 @@ from plants.beam import Beam, InputError, Spin
 from plants.fe_model import assemble, natural_frequencies
 from plants.fe_model import undamped_modes as fe_undamped_modes
 from plants.mujoco_plant import DEFAULT_SEGMENTS, MuJoCoPlant, modes, undamped_modes
-from plants.protocol import Impulse, ModalDisplacement, Plant, PlantDiverged, PlantSpec, TipLoad
+from plants.protocol import Impulse, ModalDisplacement, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field
 
 BEAM = Beam()
 SCALE = BEAM.frequency_scale
@@ -116,7 +116,7 @@ def test_tip_load_static_and_nodal_field_match_fe():
     y_fe, _ = fe.reset(TipLoad(10.0))
     assert info == {"time": 0.0}
     assert y[0] == pytest.approx(y_fe[0], rel=3e-3)
-    field, field_fe = plant.nodal_field(), fe.nodal_field()
+    field, field_fe = nodal_field(plant), nodal_field(fe)
     assert field.w[-1] == pytest.approx(y[0], rel=1e-12)
     assert field.w[0] == 0.0 and field.slope[0] == 0.0
     assert np.max(np.abs(field.w - field_fe.w)) < 3e-3 * np.max(np.abs(field_fe.w))
@@ -136,7 +136,7 @@ def test_modal_displacement_round_trip():
         shape[1:, 0], shape[1:, 1] = phi[design.w_dofs, k], phi[design.slope_dofs, k]
         shape *= 1e-3 / np.max(np.abs(shape[:, 0]))
         plant.reset(ModalDisplacement(k + 1, shape))
-        field = plant.nodal_field()
+        field = nodal_field(plant)
         assert np.max(np.abs(field.w - shape[:, 0])) < tol * 1e-3
         assert np.max(np.abs(field.slope - shape[:, 1])) < 2e-3 * np.max(np.abs(shape[:, 1]))
         assert np.all(field.w_rate == 0.0)
@@ -155,7 +155,7 @@ def test_impulse_modal_velocity_matches_fe():
         modal_rate = phi[:, :2].T @ plant.linearisation.M @ plant.data.qvel[1:]
         expected = 0.01 * fe.point_vector(x) @ phi_fe[:, :2]
         np.testing.assert_allclose(np.abs(modal_rate), np.abs(expected), rtol=1e-2)
-    assert plant.nodal_field().w_rate[-1] > 0
+    assert nodal_field(plant).w_rate[-1] > 0
 
 
 @pytest.mark.crosssim

@@ -13,11 +13,11 @@ import numpy as np
 
 from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
-from controllers.analysis import energy_parameters, sampled_abscissa, transition_poles
+from controllers.analysis import energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from harness.closed_loop.projection import ModalProjector
 from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, Spin
-from plants.protocol import Plant, PlantDiverged
+from plants.protocol import Linearisation, Plant, PlantDiverged, check_finite
 from plants.registry import make_plant
 
 
@@ -98,22 +98,24 @@ def energy_basis(scenario: Scenario) -> Design:
     return design_for(scenario, "rotating")
 
 
-def sampled_loop_abscissa(scenario: Scenario, plant: Plant, controller: DigitalController) -> float | None:
+class TimeLimitReached(PlantDiverged):
+    """The run's wall-time limit (``deadline``) ran out; what ran is kept, as on a divergence."""
+
+
+def sampled_loop_abscissa(scenario: Scenario, lin: Linearisation | None, controller: DigitalController) -> float | None:
     """Spectral abscissa [1/s] of the plant's linearisation closed by the digital controller, with
     the gain mismatches; None for a saturated loop (not linear) or a plant without a linear model."""
-    if scenario.saturation is not None:
-        return None
-    lin = plant.linearise()
-    if lin is None:
+    if scenario.saturation is not None or lin is None:
         return None
     z = transition_poles(lin.Phi, lin.Gamma * scenario.actuator_gain, scenario.sensor_gain * lin.C, controller)
     return sampled_abscissa(z, scenario.control_period)
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
-                    energy_design: Design | None = None) -> RunResult:
+                    energy_design: Design | None = None, deadline: float | None = None) -> RunResult:
     """Run ``scenario``; a plant and designs may be passed in to reuse them across runs (the
-    caller then closes the plant)."""
+    caller then closes the plant). ``deadline`` (time.perf_counter() seconds) ends the run early
+    with TimeLimitReached."""
     owns_plant = plant is None
     if plant is None:
         plant = make_plant(scenario.plant, scenario.plant_spec(), **scenario.plant_options())
@@ -126,63 +128,146 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     s_idx = design.model.indices(range(design.controlled))
 
     n = scenario.steps
-    n_nodes = len(plant.spec.layout.field_x)
-    times = np.zeros(n + 1)
-    tips = np.zeros(n + 1)
-    forces = np.zeros((n + 1, len(plant.spec.layout.actuator_x)))
-    estimates = np.zeros((n + 1, 2 * design.controlled))
-    fields = np.zeros((n + 1, 4, n_nodes))
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
-
-    abscissa = sampled_loop_abscissa(scenario, plant, controller)  # before the run: the steady state
-    started = time.perf_counter()
-    diverged = None
-    interrupted = False
-    complete = 0  # rows fully recorded: a divergence or Ctrl-C keeps exactly these
-    sensor_gain, actuator_gain = scenario.sensor_gain, scenario.actuator_gain
+    lin = plant.linearise()
+    abscissa = sampled_loop_abscissa(scenario, lin, controller)  # before the run: the steady state
     y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
     controller.reset()
+    started = time.perf_counter()
     try:
-        for k in range(n + 1):
-            times[k], tips[k] = info["time"], y[0]
-            f = plant.nodal_field()
-            row = fields[k]
-            row[0], row[1], row[2], row[3] = f.w, f.slope, f.w_rate, f.slope_rate
-            force = controller.step(sensor_gain * y + noise[k])
-            estimates[k] = controller.estimate
-            forces[k] = force
-            complete = k + 1
-            if k < n:
-                y, info = plant.step(actuator_gain * force)
-    except PlantDiverged as error:
-        diverged = error
-    except KeyboardInterrupt:  # keep what ran; the caller writes it and exits 130
-        interrupted = True
-    finally:
+        if lin is not None and lin.exact and controller.saturation is None:  # the one choice of loop
+            record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller, noise,
+                                 deadline)
+        else:
+            record = _stepping_loop(scenario, plant, y, info, controller, noise, deadline)
+        fields = plant.nodal_fields(record.states).stack()
         wall = time.perf_counter() - started
+    finally:
         if owns_plant:
             plant.close()
-    kept = max(complete, 1)
-    fields = fields[:kept]
     modal = energy_projector.modal_state(*fields.transpose(1, 0, 2))
     controlled, residual = energy_parameters(energy_design.model, modal, energy_design.controlled)
     true_own = own.modal_state(*fields.transpose(1, 0, 2))[:, s_idx]
     return RunResult(
         scenario=scenario,
-        time=times[:kept],
-        tip=tips[:kept],
-        force=forces[:kept],
-        estimate=estimates[:kept],
-        observer_error=true_own - estimates[:kept],
+        time=record.time,
+        tip=record.tip,
+        force=record.force,
+        estimate=record.estimate,
+        observer_error=true_own - record.estimate,
         modal_state=modal,
         controlled_energy=controlled,
         residual_energy=residual,
         vibration_energy=energy_projector.vibration_energy(*fields.transpose(1, 0, 2)),
         field=fields,
         wall_s=wall,
-        diverged=diverged,
-        interrupted=interrupted,
+        diverged=record.diverged,
+        interrupted=record.interrupted,
         physics_step=plant.physics_step,
         spectral_abscissa=abscissa,
     )
+
+
+@dataclass
+class _Record:
+    """Per-step arrays of one run, cut to the rows completed (a divergence or Ctrl-C keeps these)."""
+
+    time: np.ndarray
+    tip: np.ndarray
+    force: np.ndarray
+    estimate: np.ndarray
+    states: np.ndarray  # plant snapshots, for nodal_fields
+    diverged: PlantDiverged | None = None
+    interrupted: bool = False
+
+
+def _stepping_loop(scenario: Scenario, plant: Plant, y: np.ndarray, info: dict, controller: DigitalController,
+                   noise: np.ndarray, deadline: float | None) -> _Record:
+    """Plant and controller stepped in turn: any plant, any controller."""
+    n = scenario.steps
+    times = np.zeros(n + 1)
+    tips = np.zeros(n + 1)
+    forces = np.zeros((n + 1, len(plant.spec.layout.actuator_x)))
+    estimates = np.zeros((n + 1, controller.estimate.size))
+    states = np.zeros((n + 1, plant.snapshot().size))
+    diverged = None
+    interrupted = False
+    complete = 0  # rows fully recorded: a divergence or Ctrl-C keeps exactly these
+    sensor_gain, actuator_gain = scenario.sensor_gain, scenario.actuator_gain
+    try:
+        for k in range(n + 1):
+            times[k], tips[k] = info["time"], y[0]
+            states[k] = plant.snapshot()
+            force = controller.step(sensor_gain * y + noise[k])
+            estimates[k] = controller.estimate
+            forces[k] = force
+            complete = k + 1
+            if k < n:
+                if deadline is not None and time.perf_counter() > deadline:
+                    raise TimeLimitReached(plant.name, info["time"], "wall-time limit reached")
+                y, info = plant.step(actuator_gain * force)
+    except PlantDiverged as error:
+        diverged = error
+    except KeyboardInterrupt:  # keep what ran; the caller writes it and exits 130
+        interrupted = True
+    kept = max(complete, 1)
+    return _Record(times[:kept], tips[:kept], forces[:kept], estimates[:kept], states[:kept], diverged, interrupted)
+
+
+FUSED_CHUNK = 256  # steps between divergence (and deadline) checks of the fused loop
+
+
+def _fused_loop(scenario: Scenario, name: str, bound: float, lin: Linearisation, x0: np.ndarray,
+                controller: DigitalController, noise: np.ndarray, deadline: float | None) -> _Record:
+    """An exactly linear plant and an unsaturated controller as one recurrence z_{k+1} = T z_k (+ noise
+    through the observer), z = [x; xi] (plant state; estimate and pending forces), T the sampled loop
+    of the stability verdict: one matrix-vector product per step. Outputs, forces and estimates come
+    afterwards in one product each; the plant's divergence check (protocol.check_finite on its
+    output) runs per chunk of steps and keeps the rows before the first bad one, as stepping does."""
+    n, period, nx = scenario.steps, scenario.control_period, x0.size
+    T = transition_closed_loop(lin.Phi, scenario.actuator_gain * lin.Gamma, scenario.sensor_gain * lin.C, controller)
+    Z = np.zeros((n + 1, T.shape[0]))
+    Z[0, :nx] = x0
+    noisy = not controller.is_null and bool(noise.any())
+    if noisy:
+        W = noise @ controller.state_space()[1].T  # the measurement noise enters through the observer only
+    diverged, interrupted, rows, k = None, False, 1, 1  # rows: computed and checked
+    with np.errstate(over="ignore", invalid="ignore"):  # a divergence is caught by the check, not by warnings
+        try:
+            for start in range(1, n + 1, FUSED_CHUNK):
+                stop = min(start + FUSED_CHUNK, n + 1)
+                for k, previous, row in zip(range(start, stop), Z[start - 1 : stop - 1], Z[start:stop]):
+                    np.dot(T, previous, out=row)
+                    if noisy:
+                        row[nx:] += W[k - 1]
+                rows = _check_rows(Z, lin.C, rows, stop, name, period, bound)
+                if deadline is not None and rows <= n and time.perf_counter() > deadline:
+                    raise TimeLimitReached(name, (rows - 1) * period, "wall-time limit reached")
+        except TimeLimitReached as error:
+            diverged = error
+        except PlantDiverged as error:
+            diverged, rows = error, round(error.time / period)  # the rows before the failing one
+        except KeyboardInterrupt:  # rows before k are complete: keep them; the caller writes and exits 130
+            interrupted = True
+            try:
+                rows = _check_rows(Z, lin.C, rows, k, name, period, bound)
+            except PlantDiverged as error:
+                diverged, rows = error, round(error.time / period)
+    Z = Z[:rows]
+    s, n_act = controller.estimate.size, lin.Gamma.shape[1]
+    if controller.is_null:  # its loop is the plant alone
+        force, estimate = np.zeros((rows, n_act)), np.zeros((rows, s))
+    else:
+        force, estimate = Z[:, nx:] @ controller.state_space()[2].T, Z[:, nx : nx + s]
+    return _Record(np.arange(rows) * period, Z[:, :nx] @ lin.C[0], force, estimate, Z[:, :nx], diverged, interrupted)
+
+
+def _check_rows(Z: np.ndarray, C: np.ndarray, start: int, stop: int, name: str, period: float, bound: float) -> int:
+    """Rows [start, stop) of the fused loop pass the plant's divergence check: return stop, or raise
+    PlantDiverged at the first failing row's time, as the plant's step would have."""
+    y = Z[start:stop, : C.shape[1]] @ C.T
+    bad = np.flatnonzero(~(np.abs(y).max(axis=1, initial=0.0) <= bound))
+    if bad.size:
+        check_finite(name, (start + bad[0]) * period, y[bad[0]], bound)
+    return stop
