@@ -193,3 +193,19 @@ def test_unreadable_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, content,
     assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("python -m harness sweep: error: sweep file") and message in err and "\n" not in err
+
+
+def test_plant_cache_keeps_one_simulator_per_thread():
+    """Two worker threads never step one cached simulator: each thread gets its own plant."""
+    import threading
+
+    from harness.sweep.execute import cached_plant
+
+    spec = Scenario(plant="mujoco").plant_spec()
+    mine = cached_plant("mujoco", spec)
+    assert cached_plant("mujoco", spec) is mine
+    theirs = []
+    thread = threading.Thread(target=lambda: theirs.append(cached_plant("mujoco", spec)))
+    thread.start()
+    thread.join()
+    assert theirs[0] is not mine and theirs[0].data is not mine.data

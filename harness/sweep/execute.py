@@ -1,34 +1,38 @@
 """Running a sweep: points as independent Dask tasks, rows appended to a Parquet dataset as they arrive.
 
-Workers keep per-process caches (plants keyed by (plant, PlantSpec), designs by scheme and design
-spin), so each configuration is built once per worker. Every failure stays inside its row: an
-exception, a divergence, or the per-point wall-time limit (checked at every control step). The
-dataset folder holds one small Parquet file per flushed batch, each written to a temporary name
-and renamed, so a kill loses at most the batch in memory; a rerun skips every key on disk.
+Workers keep caches (plants keyed by (plant, PlantSpec) per worker thread, since a simulator must be
+stepped by one thread only; designs per process, being read-only), so each configuration is built
+once per worker. Every failure stays inside its row: an exception, a divergence, or the per-point
+wall-time limit (the runner's deadline). The dataset folder holds one small Parquet file per
+flushed batch, each written to a hidden temporary name and renamed, so a kill loses at most the
+batch in memory; a rerun skips every key on disk.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
+import threading
 import time
 import uuid
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
 import pyarrow as pa
+import pyarrow.dataset as ds
 import pyarrow.parquet as pq
+from tqdm import tqdm
 
-from harness.closed_loop.runner import design_for
-from harness.sweep.linear import LRU, stability_rows
+from harness.closed_loop.runner import TimeLimitReached, design_for
+from harness.sweep.linear import stability_rows
 from harness.sweep.spec import FIELD_TYPES, Point, SweepSpec
 from plants.beam import InputError
-from plants.protocol import PlantDiverged
 
 CHUNK = 128  # stability points per task: one batched eigvals call each
 FLUSH_ROWS = 32  # simulated rows per Parquet file ...
@@ -53,36 +57,26 @@ SCHEMA = pa.schema([(name, _arrow_type(kind)) for name, kind in FIELD_TYPES.item
 
 # ---------------------------------------------------------------- worker side
 
-class PointTimedOut(PlantDiverged):
-    """The per-point wall-time limit ran out (raised from a plant step, so the runner keeps what ran)."""
+PLANT_CACHE = 8  # plant configurations kept per worker thread
 
 
-class SweepPlant:
-    """A cached plant as the runner sees it for one point: the wall-time limit is checked every
-    step and close() is left to the cache (the runner folds the gain mismatch into its abscissa)."""
-
-    def __init__(self, plant, deadline: float) -> None:
-        self._plant, self._deadline = plant, deadline
-
-    def __getattr__(self, name: str):
-        return getattr(self._plant, name)  # AttributeError passes through: hasattr(plant, "A") holds
-
-    def step(self, force):
-        if time.perf_counter() > self._deadline:
-            raise PointTimedOut(self._plant.name, getattr(self._plant, "time", math.nan), "per-point time limit reached")
-        return self._plant.step(force)
-
-    def close(self) -> None:
-        pass
+_local = threading.local()
 
 
-_PLANTS = LRU(8, on_evict=lambda plant: plant.close())
+def cached_plant(name: str, spec, **options):
+    """The worker thread's plant for (name, spec), built on first use. Per thread: two Dask worker
+    threads must never step one simulator (a MuJoCo MjData, an Exudyn solver); an evicted plant is
+    released by garbage collection (close() only drops references)."""
+    from plants.registry import make_plant
+
+    if not hasattr(_local, "plants"):
+        _local.plants = functools.lru_cache(maxsize=PLANT_CACHE)(make_plant)
+    return _local.plants(name, spec, **options)
 
 
 def simulate_point(point: Point, limit: float) -> dict:
     """Time-simulate one point through the harness; never raises."""
     from harness.closed_loop.runner import run_closed_loop
-    from plants.registry import make_plant
 
     started = time.perf_counter()
     row = point.columns()
@@ -90,11 +84,10 @@ def simulate_point(point: Point, limit: float) -> dict:
     try:
         design = design_for(s)
         energy = design_for(s, "rotating")
-        spec = s.plant_spec()
-        plant = _PLANTS.get_or_make((s.plant, spec), lambda: make_plant(s.plant, spec))
-        result = run_closed_loop(s, plant=SweepPlant(plant, started + limit), design=design, energy_design=energy)
+        plant = cached_plant(s.plant, s.plant_spec(), **s.plant_options())
+        result = run_closed_loop(s, plant=plant, design=design, energy_design=energy, deadline=started + limit)
         summary = result.summary()
-        timed_out = isinstance(result.diverged, PointTimedOut)
+        timed_out = isinstance(result.diverged, TimeLimitReached)
         first, last = summary["tip_rms_first"], summary["tip_rms_last"]
         row |= {name: summary[name] for name in ("spectral_abscissa", "tip_rms_first", "tip_rms_last", "peak_force",
                                                   "residual_energy_last", "sim_s")}
@@ -115,12 +108,15 @@ def simulate_point(point: Point, limit: float) -> dict:
 # ---------------------------------------------------------------- results on disk
 
 class Dataset:
-    """A folder of Parquet parts; rows keyed by the point hash, the newest row of a key wins."""
+    """A folder of Parquet parts read as one pyarrow dataset; rows keyed by the point hash, the
+    newest row of a key wins. Parts are written by pq.write_table to a hidden name (pyarrow.dataset
+    skips names starting with "."), then renamed: ds.write_dataset writes in place, so a kill
+    mid-write would leave a torn part that every later read trips over."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        for stale in self.folder.glob("*.tmp"):  # a write interrupted by a kill
+        for stale in self.folder.glob(".*.tmp"):  # a write interrupted by a kill
             stale.unlink()
 
     def append(self, rows: list[dict]) -> None:
@@ -129,41 +125,36 @@ class Dataset:
         now = time.time()
         table = pa.Table.from_pylist([{**r, "finished": now} for r in rows], schema=SCHEMA)
         final = self.folder / f"part-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:8]}.parquet"
-        temporary = final.with_suffix(".tmp")
+        temporary = self.folder / f".{final.name}.tmp"
         pq.write_table(table, temporary)
         os.replace(temporary, final)  # atomic: a reader sees the whole part or none of it
 
     def rows(self) -> list[dict]:
-        parts = sorted(self.folder.glob("*.parquet"))
-        if not parts:
-            return []
-        table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+        table = ds.dataset(self.folder, format="parquet", schema=SCHEMA).to_table()
         latest: dict[str, dict] = {}
-        for row in sorted(table.to_pylist(), key=lambda r: r["finished"]):
+        for row in table.sort_by("finished").to_pylist():
             latest[row["key"]] = row
         return list(latest.values())
 
 
 # ---------------------------------------------------------------- client side
 
-@dataclass
 class Progress:
-    """Points done, failed and time left, as plain lines on a stream (rewritten in place on a TTY).
+    """Points done, failed and time left on a tqdm bar (none when ``stream`` is None).
 
     Time left sums, per method, the points left times their mean wall time so far over the
-    cluster's threads: a stability point costs ~1 % of a simulated one, so one rate would mislead."""
+    cluster's threads: a stability point costs ~1 % of a simulated one, so tqdm's one rate would
+    mislead; it is shown as the bar's postfix."""
 
-    total: int
-    skipped: int
-    todo: dict[str, int] = field(default_factory=dict)  # method -> points to evaluate in this run
-    parallel: int = 1
-    stream: TextIO | None = sys.stderr
-    every: float = 1.0
-    done: int = 0
-    failed: int = 0
-    started: float = field(default_factory=time.perf_counter)
-    _shown: float = 0.0
-    _walls: dict[str, list[float]] = field(default_factory=dict)  # method -> [points, summed wall s]
+    def __init__(self, total: int, skipped: int, todo: dict[str, int], parallel: int = 1, stream: TextIO | None = sys.stderr) -> None:
+        self.total, self.skipped, self.todo, self.parallel = total, skipped, todo, parallel
+        self.done = self.failed = 0
+        self.started = time.perf_counter()
+        self._walls: dict[str, list[float]] = {}  # method -> [points, summed wall s]
+        self.bar = tqdm(total=total, initial=skipped, file=stream, disable=stream is None, unit="point", mininterval=1.0,
+                        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}, {rate_fmt}{postfix}]")
+        if skipped:
+            self.bar.write(f"{skipped} points from earlier runs", file=stream)
 
     def update(self, rows: list[dict]) -> None:
         self.done += len(rows)
@@ -172,8 +163,10 @@ class Progress:
             seen = self._walls.setdefault(r["method"], [0, 0.0])
             seen[0] += 1
             seen[1] += r.get("wall_s") or 0.0
-        if time.perf_counter() - self._shown >= self.every or self.done + self.skipped == self.total:
-            self.show()
+        left = self.seconds_left()
+        eta = "--:--" if not math.isfinite(left) else time.strftime("%H:%M:%S", time.gmtime(left))
+        self.bar.set_postfix_str(f"{self.failed} failed, {eta} left", refresh=False)
+        self.bar.update(len(rows))
 
     def seconds_left(self) -> float:
         elapsed = time.perf_counter() - self.started
@@ -184,26 +177,8 @@ class Progress:
             left += (count - seen) * (wall / seen / self.parallel if seen else overall)
         return left
 
-    def line(self) -> str:
-        finished = self.done + self.skipped
-        elapsed = time.perf_counter() - self.started
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = self.seconds_left()
-        width = 30
-        filled = int(width * finished / self.total) if self.total else width
-        eta = "--:--" if not math.isfinite(left) else time.strftime("%H:%M:%S", time.gmtime(left))
-        skipped = f" ({self.skipped} from earlier runs)" if self.skipped else ""
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} done{skipped}, {self.failed} failed, "
-                f"{rate:.1f} points/s, {eta} left")
-
-    def show(self) -> None:
-        self._shown = time.perf_counter()
-        if self.stream is None:
-            return
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        last = self.done + self.skipped == self.total
-        self.stream.write(("\r" if tty else "") + self.line() + ("\n" if last or not tty else ""))
-        self.stream.flush()
+    def close(self) -> None:
+        self.bar.close()
 
 
 @dataclass
@@ -265,7 +240,6 @@ def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | N
     linear = sorted((p for p in todo if p.method != "simulate"), key=_config_order)
     meter = Progress(total=len(spec.points), skipped=len(spec.points) - len(todo), stream=progress,
                      todo=dict(Counter(p.method for p in todo)), parallel=max(1, sum(client.nthreads().values())))
-    meter.show()
     chunks = [linear[i:i + CHUNK] for i in range(0, len(linear), CHUNK)]
     futures = {}
     for chunk in chunks:
@@ -291,6 +265,7 @@ def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | N
                 dataset.append(buffer)
                 buffer, flushed = [], time.perf_counter()
     finally:
+        meter.close()
         dataset.append(buffer)  # Ctrl-C: what arrived is kept
         for future in futures:
             future.cancel()

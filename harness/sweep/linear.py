@@ -17,8 +17,8 @@ builds it (cached per plant configuration). The gain mismatches scale B and C.
 
 from __future__ import annotations
 
+import functools
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
@@ -33,36 +33,17 @@ from plants.beam import Beam
 from plants.fe_model import FEModel, SpinPieces, damping_matrix, spin_pieces
 from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_state_space
 
-CACHE_SIZE = 64  # plant configurations / designs kept per process
+CACHE_SIZE = 64  # plant configurations / controllers kept per process
 
 
-class LRU(OrderedDict):
-    """A small least-recently-used cache: get(key, make) builds a missing entry with make()."""
-
-    def __init__(self, size: int = CACHE_SIZE, on_evict=None) -> None:
-        super().__init__()
-        self.size, self.on_evict = size, on_evict
-
-    def get_or_make(self, key, make):
-        if key in self:
-            self.move_to_end(key)
-            return self[key]
-        value = self[key] = make()
-        if len(self) > self.size:
-            _, old = self.popitem(last=False)
-            if self.on_evict:
-                self.on_evict(old)
-        return value
-
-
-_CONTROLLERS = LRU()
-_MODAL = LRU()
-_PIECES = LRU(4)
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _controller(scheme: str, eta: float, period: float, delay: int) -> DigitalController:
+    return DigitalController(design_for(Scenario(scheme=scheme, eta=eta, control_period=period)), period, delay)
 
 
 def controller_for(s: Scenario) -> DigitalController:
-    key = (s.scheme, s.design_beam(), s.design_spin(), s.control_period, s.delay_samples)
-    return _CONTROLLERS.get_or_make(key, lambda: DigitalController(design_for(s), s.control_period, s.delay_samples))
+    """The scenario's digital controller (its matrices are read here, it is never stepped), once per design."""
+    return _controller(s.scheme, s.eta, s.control_period, s.delay_samples)
 
 
 @dataclass(frozen=True)
@@ -89,12 +70,20 @@ class FEPieces:
 def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
     if scenario.plant == "fe":
-        pieces = _PIECES.get_or_make(scenario.design_beam(), lambda: FEPieces.assemble(scenario.design_beam()))
-        fe = pieces.model(scenario)
+        fe = _fe_pieces(scenario.design_beam()).model(scenario)
         return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping), scenario.plant_spec().layout)
-    spec = scenario.plant_spec()
-    plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
+    plant = _modal_plant(scenario.plant_spec())
     return plant.A, plant.B, plant.C
+
+
+@functools.lru_cache(maxsize=4)
+def _fe_pieces(beam: Beam) -> FEPieces:
+    return FEPieces.assemble(beam)
+
+
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _modal_plant(spec) -> ModalPlant:
+    return ModalPlant(spec)  # only its matrices are read here, so a worker's threads may share it
 
 
 def loop_matrix(point: Point) -> np.ndarray:
