@@ -68,3 +68,53 @@ def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
     assert "exudyn" in payload["unavailable"] and "not_installed_simulator" in payload["unavailable"]["exudyn"]
     assert {r["plant"] for r in payload["runs"]} == {"fe"} and len(payload["runs"]) == 8
     assert (tmp_path / "validation_zeta0.02.rrd").exists()
+
+
+def test_parallel_validation_is_bit_for_bit_the_serial_one(tmp_path):
+    """Jobs in worker processes give exactly the serial runs (BLAS pinned to one thread in every process)."""
+    import numpy as np
+
+    from harness.validation.run import validation
+
+    payloads, arrays = [], []
+    for workers in (1, 2):
+        out = tmp_path / f"workers{workers}"
+        out.mkdir()
+        payload, _ = validation(["fe", "modal", "exudyn", "mujoco"], 0.005, out, workers=workers)
+        for run in payload["runs"]:
+            del run["wall_s"], run["rrd"]
+        del payload["recordings"]
+        payloads.append(payload)
+        arrays.append(np.load(out / "validation.npz"))
+    assert payloads[0] == payloads[1] and len(payloads[0]["runs"]) == 32
+    assert arrays[0].files == arrays[1].files
+    for name in arrays[0].files:
+        np.testing.assert_array_equal(arrays[0][name], arrays[1][name], err_msg=name)
+
+
+@pytest.mark.parametrize("group", [False, True], ids=["parent-only", "whole-group"])
+def test_ctrl_c_writes_what_finished_and_exits_130(tmp_path, group):
+    """Ctrl-C during a parallel validate: exit 130, the finished runs written, no worker tracebacks
+    (a terminal signals the whole process group; `kill -INT` only the parent)."""
+    import signal
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    job = subprocess.Popen([sys.executable, "-m", "harness", "validate", "--plants", "fe", "modal", "mujoco", "--workers", "2",
+                            "--out", str(tmp_path)], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, start_new_session=True)
+    seen = []
+    while len(seen) < 3:  # three runs done, more to come (mujoco's eight take seconds)
+        line = job.stderr.readline()
+        assert line, "validate ended before three runs"
+        if "zeta=" in line:
+            seen.append(line)
+    if group:
+        os.killpg(job.pid, signal.SIGINT)
+    else:
+        job.send_signal(signal.SIGINT)
+    stdout, stderr = job.communicate(timeout=300)
+    assert job.returncode == 130, stdout + stderr
+    assert "Traceback" not in stderr, stderr
+    payload = json.loads((tmp_path / "validation.json").read_text())
+    assert payload["interrupted"] and 3 <= len(payload["runs"]) < 24
+    assert (tmp_path / "report.md").exists()

@@ -17,6 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="logs/validate", help="output folder (default logs/validate)")
     parser.add_argument("--plants", nargs="+", default=list(DEFAULT_PLANTS), help=f"plants to run (default {' '.join(DEFAULT_PLANTS)})")
     parser.add_argument("--strict", action="store_true", help="exit 1 if any agreement check fails")
+    parser.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 runs in this process)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,12 +25,14 @@ def run(args: argparse.Namespace) -> int:
     from harness.validation.report import agreement_table, write_report
     from plants.beam import InputError
 
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
     unknown = [p for p in args.plants if p not in PLANTS]
     if unknown:
         raise InputError(f"--plants takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
     out = output_dir(args.out)
     duration = QUICK_DURATION if args.quick else DURATION
-    payload, results = validation(args.plants, duration, out, progress=sys.stderr)
+    payload, results = validation(args.plants, duration, out, progress=sys.stderr, workers=args.workers)
     write_json(out / "validation.json", payload)
     report = write_report(out, payload, results)
     print(agreement_table(payload["agreement"]))

@@ -1,10 +1,29 @@
 """The main job's runs: every available plant x scheme x damping on the paper's beam at eta = 3,
-recorded, with the agreement checks of each plant against the full-order FE plant."""
+recorded, with the agreement checks of each plant against the full-order FE plant.
+
+The (plant, damping) jobs are independent: each builds its plant once and resets it per scheme, in
+that order, so a job gives the same runs wherever it runs. They run in worker processes (one per
+core, forked: no re-import), with BLAS pinned to one thread in every process, the parent included:
+its thread count changes round-off (measured: FE tip RMS moves ~1e-13 between 1 and 2 threads), and
+the matrices here are too small to gain from threads. So the results are bit for bit those of a
+serial run (workers=1, in-process). Ctrl-C: running jobs stop their current run and hand back what
+ran, jobs not started are dropped, and everything finished is written (the caller exits 130).
+"""
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import queue as queues
+import signal
+import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
 from harness.closed_loop.scenario import SCHEMES
 from harness.validation.agreement import DAMPINGS, agreement
@@ -14,46 +33,112 @@ DURATION = 0.5  # s: about 16 periods of mode 1
 QUICK_DURATION = 0.1
 
 
-def validation(plants: list[str], duration: float, out: Path, progress=None) -> dict:
-    """Run everything, write the .rrd files, and return the validation.json payload."""
-    from harness.output.artifacts import save_arrays
-    from harness.output.recording import write_recording
+def machine_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+@dataclass
+class Job:
+    """One (plant, damping) job's outcome: its runs in scheme order, the plant's first frequencies
+    (from the job of the first damping), or why the plant is unavailable."""
+
+    plant: str
+    damping: float
+    results: list = field(default_factory=list)  # RunResult per scheme run
+    frequencies: list[float] | None = None
+    unavailable: str | None = None
+    interrupted: bool = False
+
+
+def run_job(plant_name: str, damping: float, duration: float, report=None) -> Job:
+    """Run every scheme on one plant at one damping; ``report(result, seconds)`` after each run.
+    A Ctrl-C ends the job with what ran (the interrupted run included, marked)."""
     from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
     from harness.closed_loop.scenario import Scenario
     from plants.registry import PlantUnavailable, make_plant, plant_modes
 
-    total = len(plants) * len(SCHEMES) * len(DAMPINGS)
-    done = 0
-    runs, results, unavailable, frequencies = [], {}, {}, {}
-    energy_design = energy_basis(Scenario())
-    interrupted = False
+    job = Job(plant_name, damping)
     try:
-        for plant_name in plants:
-            try:
-                frequencies[plant_name] = plant_modes(plant_name, Scenario(plant=plant_name).plant_spec(), 4)["lambda"][:4]
-            except PlantUnavailable as error:
-                unavailable[plant_name] = str(error)
-                done += len(SCHEMES) * len(DAMPINGS)
-                _progress(progress, done, total, f"{plant_name}: unavailable ({error})")
-                continue
-            for damping in DAMPINGS:
-                base = Scenario(plant=plant_name, damping=damping, duration=duration)
-                plant = make_plant(plant_name, base.plant_spec())  # one plant per damping, reset per scheme
-                for scheme in SCHEMES:
-                    scenario = Scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
-                    started = time.perf_counter()
-                    result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
-                    results[(plant_name, scheme, damping)] = result
-                    runs.append(result.summary())
-                    done += 1
-                    _progress(progress, done, total,
-                              f"{plant_name:>6} {scheme:>11} zeta={damping:<4g} {time.perf_counter() - started:6.2f} s"
-                              + ("  DIVERGED" if result.diverged else ""))
-                    if result.interrupted:
-                        raise KeyboardInterrupt
-                plant.close()
-    except KeyboardInterrupt:  # write what ran, then let the caller exit 130
-        interrupted = True
+        base = Scenario(plant=plant_name, damping=damping, duration=duration)
+        try:
+            if damping == DAMPINGS[0]:
+                job.frequencies = plant_modes(plant_name, Scenario(plant=plant_name).plant_spec(), 4)["lambda"][:4]
+            plant = make_plant(plant_name, base.plant_spec())  # one plant per damping, reset per scheme
+        except PlantUnavailable as error:
+            job.unavailable = str(error)
+            return job
+        try:
+            energy_design = energy_basis(Scenario())
+            for scheme in SCHEMES:
+                scenario = Scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
+                started = time.perf_counter()
+                result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
+                job.results.append(result)
+                if report is not None:
+                    report(result, time.perf_counter() - started)
+                if result.interrupted:
+                    job.interrupted = True
+                    break
+        finally:
+            plant.close()
+    except KeyboardInterrupt:  # outside a run (building the plant, a design): keep what ran
+        job.interrupted = True
+    return job
+
+
+def validation(plants: list[str], duration: float, out: Path, progress=None, workers: int | None = None) -> tuple[dict, dict]:
+    """Run everything (``workers`` processes, default one per core; 1: in this process), write the
+    .rrd files and the arrays, and return the validation.json payload and the runs."""
+    from harness.output.artifacts import save_arrays
+    from harness.output.recording import write_recording
+
+    jobs = [(p, d) for p in plants for d in DAMPINGS]
+    workers = min(len(jobs), machine_cores() if workers is None else workers)
+    total = len(jobs) * len(SCHEMES)
+    # One line per finished run; the bar below them only on a terminal (tqdm's disable=None).
+    bar = tqdm(total=total, file=progress or sys.stderr, disable=True if progress is None else None, unit="run",
+               bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs [{elapsed}<{remaining}]")
+    count, said_unavailable = 0, set()
+
+    def say(line: str) -> None:
+        if progress is not None:
+            bar.write(line, file=progress)
+
+    def show(plant: str, scheme: str, damping: float, seconds: float, diverged: bool) -> None:
+        nonlocal count
+        count += 1
+        bar.update(1)
+        flag = "  DIVERGED" if diverged else ""
+        say(f"{count:>{len(str(total))}}/{total} {plant:>6} {scheme:>11} zeta={damping:<4g} {seconds:6.2f} s{flag}")
+
+    def finished(job: Job) -> None:
+        nonlocal count
+        if job.unavailable is not None:
+            count += len(SCHEMES)
+            bar.update(len(SCHEMES))
+            if job.plant not in said_unavailable:
+                said_unavailable.add(job.plant)
+                say(f"{job.plant}: unavailable ({job.unavailable})")
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        if workers > 1:
+            done, interrupted = _in_workers(jobs, duration, workers, show, finished)
+        else:
+            done, interrupted = _in_process(jobs, duration, show, finished)
+    bar.close()
+
+    runs, results, unavailable, frequencies = [], {}, {}, {}
+    for plant_name, damping in jobs:  # the serial order, whatever order the jobs finished in
+        job = done.get((plant_name, damping))
+        if job is None:
+            continue
+        if job.unavailable is not None:
+            unavailable[plant_name] = job.unavailable
+        if job.frequencies is not None:
+            frequencies[plant_name] = job.frequencies
+        for result in job.results:
+            results[(plant_name, result.scenario.scheme, damping)] = result
+            runs.append(result.summary())
     recordings = {}
     for damping in DAMPINGS:
         chosen = [r for (p, s, d), r in results.items() if d == damping]
@@ -78,10 +163,100 @@ def validation(plants: list[str], duration: float, out: Path, progress=None) -> 
     }, results
 
 
-def _progress(stream, done: int, total: int, text: str) -> None:
-    if stream is None:
-        return
-    width = 30
-    filled = int(width * done / total) if total else width
-    stream.write(f"[{'#' * filled}{'.' * (width - filled)}] {done:>2}/{total} {text}\n")
-    stream.flush()
+def _progress_line(result, seconds: float) -> tuple:
+    """What the progress output shows of a finished run (sent from a worker as it is)."""
+    s = result.scenario
+    return s.plant, s.scheme, s.damping, seconds, result.diverged is not None
+
+
+def _in_process(jobs, duration: float, show, finished) -> tuple[dict, bool]:
+    done = {}
+    try:
+        for plant_name, damping in jobs:
+            job = done[(plant_name, damping)] = run_job(plant_name, damping, duration, lambda r, t: show(*_progress_line(r, t)))
+            finished(job)
+            if job.interrupted:
+                return done, True
+    except KeyboardInterrupt:  # between jobs or in the progress output
+        return done, True
+    return done, False
+
+
+# ---------------------------------------------------------------- worker processes
+
+_progress: multiprocessing.Queue | None = None  # the parent's progress queue, in a worker
+_limits = None  # the worker's BLAS thread limit, kept for its lifetime
+_running = False  # a job is running in this worker: Ctrl-C interrupts it
+_interrupted = False  # this job already got its Ctrl-C (the terminal's and the parent's may both come)
+
+
+def _on_interrupt(signum, frame) -> None:
+    global _interrupted
+    if _running and not _interrupted:
+        _interrupted = True
+        raise KeyboardInterrupt
+
+
+def _worker_start(progress: multiprocessing.Queue) -> None:
+    global _progress, _limits
+    _progress = progress
+    _limits = threadpool_limits(limits=1, user_api="blas")  # inherited by fork already; made sure
+    signal.signal(signal.SIGINT, _on_interrupt)  # an idle worker ignores Ctrl-C: no stray tracebacks
+
+
+def _worker_job(plant_name: str, damping: float, duration: float) -> Job:
+    global _running, _interrupted
+    _running, _interrupted = True, False
+
+    try:
+        return run_job(plant_name, damping, duration, lambda r, t: _progress.put(_progress_line(r, t)))
+    finally:
+        _running = False
+
+
+def _in_workers(jobs, duration: float, workers: int, show, finished) -> tuple[dict, bool]:
+    context = multiprocessing.get_context("fork")  # the parent's imports and caches come along
+    progress = context.Queue()
+    done, interrupted = {}, False
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start, initargs=(progress,))
+    futures = {pool.submit(_worker_job, p, d, duration): (p, d) for p, d in jobs}
+    pending = set(futures)
+    shown = 0
+
+    def collect(block: float) -> None:
+        nonlocal pending, shown
+        ready, pending = wait(pending, timeout=block, return_when=FIRST_COMPLETED)
+        expected = sum(len(job.results) for job in done.values())
+        for future in ready:
+            if not future.cancelled():
+                expected += len(future.result().results)
+        while True:  # a job's progress lines come before the job counts as done
+            try:
+                show(*progress.get(timeout=5.0 if shown < expected else 0.0))
+                shown += 1
+            except queues.Empty:
+                break
+        for future in ready:
+            if not future.cancelled():
+                done[futures[future]] = job = future.result()
+                finished(job)
+
+    try:
+        while pending:
+            collect(0.1)
+    except KeyboardInterrupt:
+        interrupted = True
+        for future in pending:
+            future.cancel()
+        for child in multiprocessing.active_children():  # in case only this process got the Ctrl-C
+            os.kill(child.pid, signal.SIGINT)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the running jobs hand back what ran: wait for them
+        try:
+            while pending:
+                collect(0.1)
+        finally:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    interrupted = interrupted or any(job.interrupted for job in done.values())
+    return done, interrupted
