@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, validation
+from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, forked_map, machine_cores, validation
 from plants.registry import PLANTS
 
 
@@ -32,9 +32,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--plants takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
     out = output_dir(args.out)
     duration = QUICK_DURATION if args.quick else DURATION
-    payload, results = validation(args.plants, duration, out, progress=sys.stderr, workers=args.workers)
+    workers = machine_cores() if args.workers is None else args.workers
+    payload, results = validation(args.plants, duration, out, progress=sys.stderr, workers=workers)
     write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results)
+    report = write_report(out, payload, results, run_all=lambda calls: forked_map(calls, workers))
     print(agreement_table(payload["agreement"]))
     for name, reason in payload["unavailable"].items():
         print(f"{name}: {reason}")

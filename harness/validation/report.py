@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import matplotlib
@@ -15,6 +16,17 @@ from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
 PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
+ENVELOPE_BINS = 1000  # per curve: about the figures' pixel columns
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(bin mid-times, minima, maxima) of y over ``bins`` equal bins: drawn as a band, the residual
+    energy (oscillating over decades within a pixel column) looks as its full curve does, and Agg
+    fills the band ~4x faster than it strokes that curve (measured: 1.3 s against 5.9 s, 4 curves)."""
+    width = max(1, len(t) // bins)
+    count = len(t) // width
+    rows, times = y[: count * width].reshape(count, width), t[: count * width].reshape(count, width)
+    return times.mean(1), rows.min(1), rows.max(1)
 
 
 def agreement_table(rows: list[dict]) -> str:
@@ -57,13 +69,16 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
     for ax, scheme in zip(axes.ravel(), SCHEMES):
         for (plant, s, d), r in results.items():
             if s == scheme and d == damping:
-                ax.semilogy(r.time, np.maximum(r.residual_energy, 1e-30), lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
+                ax.fill_between(*envelope(r.time, np.maximum(r.residual_energy, 1e-30)), lw=0, alpha=0.6,
+                                color=PLANT_COLOURS.get(plant), label=plant)
+        ax.set_yscale("log")
         ax.set_title(f"R_r, scheme {scheme}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} %")
+    fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} % "
+                 f"(band: its range over each 1/{ENVELOPE_BINS} of the run)")
     fig.tight_layout()
     path = out / f"residual_energy_zeta{damping:g}.png"
     fig.savefig(path, dpi=110)
@@ -75,9 +90,11 @@ def _diverged_note(run: dict) -> str:
     return f" (diverged at {run['diverged_at']:.3g} s)" if run["diverged"] else ""
 
 
-def write_report(out: Path, payload: dict, results: dict) -> Path:
-    figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
-    figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
+def write_report(out: Path, payload: dict, results: dict, run_all=lambda calls: [call() for call in calls]) -> Path:
+    """report.md with its figures; ``run_all`` runs the figure makers (zero-argument callables) and
+    returns their paths in order, e.g. in parallel processes."""
+    figures = run_all([functools.partial(_figure_tip, out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
+                      + [functools.partial(_figure_energy, out, results, d) for d in sorted({k[2] for k in results})])
     lines = [
         "# Validation: the paper's controller against independent plants",
         "",

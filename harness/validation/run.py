@@ -12,6 +12,7 @@ ran, jobs not started are dropped, and everything finished is written (the calle
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import queue as queues
@@ -139,17 +140,15 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         for result in job.results:
             results[(plant_name, result.scenario.scheme, damping)] = result
             runs.append(result.summary())
-    recordings = {}
-    for damping in DAMPINGS:
-        chosen = [r for (p, s, d), r in results.items() if d == damping]
-        if chosen:
-            path = write_recording(out / f"validation_zeta{damping:g}.rrd", chosen)
-            recordings[f"{damping:g}"] = str(path)
-            for run in runs:
-                if run["damping"] == damping:
-                    run["rrd"] = str(path)
+    recorded = [d for d in DAMPINGS if any(key[2] == d for key in results)]
+    writes = [functools.partial(write_recording, out / f"validation_zeta{d:g}.rrd", [r for k, r in results.items() if k[2] == d])
+              for d in recorded]
     if results:
-        save_arrays(out / "validation.npz", list(results.values()))
+        writes.append(functools.partial(save_arrays, out / "validation.npz", list(results.values())))
+    paths = forked_map(writes, workers)
+    recordings = {f"{d:g}": str(path) for d, path in zip(recorded, paths)}
+    for run in runs:
+        run["rrd"] = recordings[f"{run['damping']:g}"]
     checks = agreement(results, frequencies)
     return {
         "duration": duration,
@@ -161,6 +160,30 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         "recordings": recordings,
         "interrupted": interrupted,
     }, results
+
+
+_CALLS: list = []  # forked_map's callables, inherited by its forked workers
+
+
+def _call(index: int):
+    return _CALLS[index]()
+
+
+def forked_map(calls: list, workers: int) -> list:
+    """Results of zero-argument callables, in order, run in up to ``workers`` forked processes
+    (they inherit this process's memory, so only the results are pickled: outputs written from
+    the runs, which are large); in this process for one worker. The workers ignore Ctrl-C, so a
+    file being written is finished, never torn; the Ctrl-C reaches the caller after them."""
+    global _CALLS
+    if workers <= 1 or len(calls) <= 1:
+        return [call() for call in calls]
+    _CALLS = calls
+    try:
+        with ProcessPoolExecutor(min(workers, len(calls)), mp_context=multiprocessing.get_context("fork"),
+                                 initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN)) as pool:
+            return list(pool.map(_call, range(len(calls))))
+    finally:
+        _CALLS = []
 
 
 def _progress_line(result, seconds: float) -> tuple:

@@ -1,0 +1,74 @@
+"""Wall time of `python -m harness validate` against the plants' own stepping time.
+
+    python benches/bench_validate.py [--quick] [--workers N]
+
+The ratio is validate's wall time (the command as users run it: start-up, every run, recordings,
+report) over the sum, across its runs, of the bare plant-stepping time (bench_harness.bare: the
+linear plants' recurrence, the simulators' plant.step with zero force), divided by the cores it
+uses. Goal: at most 1.3. The bare times are measured here, one plant at a time, on one core."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench_harness import bare  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from harness.closed_loop.scenario import SCHEMES, Scenario  # noqa: E402
+from harness.validation.agreement import DAMPINGS  # noqa: E402
+from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, machine_cores  # noqa: E402
+from plants.registry import make_plant  # noqa: E402
+
+GOAL = 1.3
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def bare_total(duration: float) -> float:
+    """Sum over validate's runs of the plant stepped alone (each (plant, damping) measured once,
+    the same for each of its schemes), BLAS on one thread as in validate."""
+    total = 0.0
+    with threadpool_limits(limits=1, user_api="blas"):
+        for name in DEFAULT_PLANTS:
+            for damping in DAMPINGS:
+                scenario = Scenario(plant=name, damping=damping, duration=duration)
+                plant = make_plant(name, scenario.plant_spec())
+                total += len(SCHEMES) * bare(plant, scenario.steps)
+                plant.close()
+    return total
+
+
+def validate_wall(quick: bool, workers: int) -> float:
+    with tempfile.TemporaryDirectory() as out:
+        command = [sys.executable, "-m", "harness", "validate", "--out", out, "--workers", str(workers)] + (["--quick"] if quick else [])
+        started = time.perf_counter()
+        subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - started
+
+
+def measure(quick: bool = False, workers: int | None = None) -> tuple[float, float, int]:
+    """(validate wall s, summed bare stepping s, cores used)."""
+    workers = workers or machine_cores()
+    return validate_wall(quick, workers), bare_total(QUICK_DURATION if quick else DURATION), workers
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="validate --quick (0.1 s runs)")
+    parser.add_argument("--workers", type=int, help="validate's worker processes (default: one per core)")
+    args = parser.parse_args()
+    wall, stepping, cores = measure(args.quick, args.workers)
+    ratio = wall / (stepping / cores)
+    print(f"validate{' --quick' if args.quick else ''}: {wall:.1f} s wall on {cores} core(s); bare plant stepping "
+          f"{stepping:.1f} s summed over its runs; ratio {ratio:.2f} (goal <= {GOAL}: {'ok' if ratio <= GOAL else 'MISSED'})")
+
+
+if __name__ == "__main__":
+    main()
