@@ -224,6 +224,11 @@ def added_damping(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
     return damping_ratio(closed) - damping_ratio(open_loop)
 
 
+def spin_designed_at(scheme: str, spin: Spin) -> Spin:
+    """The spin a scheme's design model is made at: scheme 2 ("nonrotating") at rest."""
+    return Spin(0.0) if scheme == "nonrotating" else Spin(spin.omega)
+
+
 def design_controller(
     scheme: str,
     beam: Beam = DEFAULT_BEAM,
@@ -246,7 +251,7 @@ def design_controller(
     """Design the observer-controller of ``scheme`` for the first ``controlled`` of ``plant_modes`` modes."""
     weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
     _check_options(scheme, observer, plant_modes, controlled, design_damping, weight)
-    design_omega = 0.0 if scheme == "nonrotating" else spin.omega
+    design_omega = spin_designed_at(scheme, spin).omega
     model = design_model(beam, design_omega, layout, plant_modes, elements, design_damping)
     check_nyquist(model.omega[:controlled], control_period)
     check_locations(model, controlled, layout)

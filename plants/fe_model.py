@@ -215,16 +215,22 @@ def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.
     np.add.at(target, (rows[:, :, None], cols[:, None, :]), blocks)
 
 
-def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, stiffness_coeff: float = 0.0) -> np.ndarray:
+def planar_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues omega^2 (ascending) and M-normalised shapes of (K, M), every mode."""
+    return linalg.eigh(fe.K, fe.M)
+
+
+def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, stiffness_coeff: float = 0.0,
+                   modes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Material damping D_e (eq. 13): modal ratio zeta in every planar mode of (K, M), plus
-    Rayleigh alpha M + beta K."""
+    Rayleigh alpha M + beta K; ``modes``: planar_modes(fe), if already at hand."""
     named = (("damping ratio", zeta), ("mass-proportional damping", mass_coeff), ("stiffness-proportional damping", stiffness_coeff))
     for name, value in named:
         if not (np.isfinite(value) and value >= 0):
             raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
     D = mass_coeff * fe.M + stiffness_coeff * fe.K
     if zeta > 0:
-        lam, phi = linalg.eigh(fe.K, fe.M)
+        lam, phi = planar_modes(fe) if modes is None else modes
         Mphi = fe.M @ phi
         D = D + Mphi @ np.diag(2 * zeta * np.sqrt(np.maximum(lam, 0.0))) @ Mphi.T
     return D

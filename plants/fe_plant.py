@@ -17,7 +17,7 @@ from scipy import linalg
 
 from plants import hermite
 from plants.beam import DESIGN_ELEMENTS, Layout
-from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
+from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, planar_modes, spd_solve, spin_pieces, state_matrix
 from plants.linear import LinearPlant
 from plants.modal import ModalModel, modal_model
 from plants.protocol import Impulse, InitialCondition, Linearisation, PlantSpec, TipLoad, check_finite, mode_table
@@ -43,6 +43,20 @@ def fe_state_space(fe: FEModel, damping: np.ndarray, layout: Layout) -> tuple[np
     B = np.stack([fe_load(fe, x) for x in layout.actuator_x], -1)
     C = np.hstack([np.zeros((len(layout.sensor_x), fe.size)), np.stack([fe.point_vector(x) for x in layout.sensor_x])])
     return A, B, C
+
+
+def fe_reduced_state_space(fe: FEModel, damping: np.ndarray, layout: Layout, modes: int,
+                           planar: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the FE beam on its first ``modes`` planar modes of (K, M) (``planar``:
+    fe_model.planar_modes(fe), if at hand), state [q'; q]: fe_state_space in those co-ordinates with
+    the modes above dropped. With every mode kept it is that system exactly (a change of basis); a
+    truncation's error is the caller's to measure (the stability map's: benches/bench_stability_map.py)."""
+    phi = (planar_modes(fe) if planar is None else planar)[1][:, :modes]
+    # eq. 21 with M = I (mass-normalised modes), so without state_matrix's solves (most of its cost here)
+    A = np.block([[-(phi.T @ (fe.G + damping) @ phi), -(phi.T @ fe.K @ phi)], [np.eye(modes), np.zeros((modes, modes))]])
+    b = np.stack([fe.point_vector(x) for x in layout.actuator_x], -1)
+    c = np.stack([fe.point_vector(x) for x in layout.sensor_x])
+    return A, np.vstack([phi.T @ b, np.zeros((modes, b.shape[1]))]), np.hstack([np.zeros((c.shape[0], modes)), c @ phi])
 
 
 def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.design import Design, design_controller
+from controllers.design import Design, design_controller, spin_designed_at
 from controllers.runtime import DigitalController
 from controllers.analysis import energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from harness.closed_loop.projection import ModalProjector
@@ -88,9 +88,10 @@ def _design(scheme: str, beam: Beam, spin: Spin, period: float) -> Design:
 
 
 def design_for(scenario: Scenario, scheme: str | None = None) -> Design:
-    """The scheme's design on the nominal beam at the scenario's spin, made once per process
-    (designs are read-only: runs, validation and sweep workers share them)."""
-    return _design(scheme or scenario.scheme, scenario.design_beam(), scenario.design_spin(), scenario.control_period)
+    """The scheme's design on the nominal beam at the scenario's spin, made once per process and
+    design spin (designs are read-only: runs, validation and sweep workers share them)."""
+    scheme = scheme or scenario.scheme
+    return _design(scheme, scenario.design_beam(), spin_designed_at(scheme, scenario.design_spin()), scenario.control_period)
 
 
 def energy_basis(scenario: Scenario) -> Design:

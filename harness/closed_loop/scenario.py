@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 from controllers.design import PLANT_MODES, SCHEMES
 from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
@@ -103,7 +103,8 @@ class Scenario:
         return {} if self.physics_step is None else {"physics_step": self.physics_step}
 
     def key(self) -> dict:
-        return asdict(self)
+        """Every field by name (flat values: no deep copy, as asdict makes; a sweep row per point)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _check(ok: bool, name: str, value, allowed: str) -> None:

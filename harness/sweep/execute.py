@@ -39,7 +39,7 @@ FLUSH_ROWS = 32  # simulated rows per Parquet file ...
 FLUSH_SECONDS = 5.0  # ... or sooner, so a kill loses little
 
 RESULT_COLUMNS = {
-    "key": pa.string(), "method": pa.string(), "rpm": pa.float64(),
+    "key": pa.string(), "method": pa.string(), "rpm": pa.float64(), "plant_modes": pa.int64(),
     "stable": pa.bool_(), "diverged": pa.bool_(), "timed_out": pa.bool_(), "spectral_abscissa": pa.float64(),
     "tip_rms_first": pa.float64(), "tip_rms_last": pa.float64(), "tip_rms_reduction_db": pa.float64(),
     "peak_force": pa.float64(), "residual_energy_last": pa.float64(), "sim_s": pa.float64(),
@@ -237,7 +237,7 @@ def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | N
     # Simulated points one task each, ordered so one configuration's points run close together
     # (cache hits); stability points in chunks that share one batched eigvals call.
     simulated = sorted((p for p in todo if p.method == "simulate"), key=_config_order)
-    linear = sorted((p for p in todo if p.method != "simulate"), key=_config_order)
+    linear = sorted((p for p in todo if p.method != "simulate"), key=_model_order)
     meter = Progress(total=len(spec.points), skipped=len(spec.points) - len(todo), stream=progress,
                      todo=dict(Counter(p.method for p in todo)), parallel=max(1, sum(client.nthreads().values())))
     chunks = [linear[i:i + CHUNK] for i in range(0, len(linear), CHUNK)]
@@ -276,3 +276,9 @@ def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | N
 def _config_order(point: Point) -> tuple:
     s = point.scenario
     return (s.plant, s.damping, s.eta, s.ei_factor, s.rho_a_factor, s.spin_error, s.scheme)
+
+
+def _model_order(point: Point) -> tuple:
+    """Stability points: one eta's designs, then one FE model's modes, shared by consecutive points."""
+    s = point.scenario
+    return (s.plant, s.eta, s.ei_factor, s.rho_a_factor, s.spin_error, s.damping, s.scheme, point.plant_modes or 0)

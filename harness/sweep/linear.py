@@ -30,8 +30,8 @@ from harness.closed_loop.runner import STABILITY_MARGIN, design_for
 from harness.closed_loop.scenario import Scenario
 from harness.sweep.spec import Point
 from plants.beam import Beam
-from plants.fe_model import FEModel, SpinPieces, damping_matrix, spin_pieces
-from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_state_space
+from plants.fe_model import FEModel, SpinPieces, damping_matrix, planar_modes, spin_pieces
+from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_reduced_state_space, fe_state_space
 
 CACHE_SIZE = 64  # plant configurations / controllers kept per process
 
@@ -67,11 +67,15 @@ class FEPieces:
                        G=r * omega * self.pieces.G_unit, K_elastic=e * rest.K_elastic)
 
 
-def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
+def plant_matrices(scenario: Scenario, modes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied);
+    with ``modes``, the FE plant on its first ``modes`` planar modes."""
     if scenario.plant == "fe":
-        fe = _fe_pieces(scenario.design_beam()).model(scenario)
-        return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping), scenario.plant_spec().layout)
+        fe, planar = _fe_model(scenario.design_beam(), scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
+        damping, layout = damping_matrix(fe, zeta=scenario.damping, modes=planar), scenario.plant_spec().layout
+        if modes is None:
+            return fe_state_space(fe, damping, layout)
+        return fe_reduced_state_space(fe, damping, layout, modes, planar)
     plant = _modal_plant(scenario.plant_spec())
     return plant.A, plant.B, plant.C
 
@@ -79,6 +83,14 @@ def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarr
 @functools.lru_cache(maxsize=4)
 def _fe_pieces(beam: Beam) -> FEPieces:
     return FEPieces.assemble(beam)
+
+
+@functools.lru_cache(maxsize=16)
+def _fe_model(beam: Beam, eta: float, ei_factor: float, rho_a_factor: float, spin_error: float):
+    """The FE model of a plant configuration and its planar modes, shared by its dampings and schemes
+    (consecutive points: the sweep orders stability points by model)."""
+    fe = _fe_pieces(beam).model(Scenario(eta=eta, ei_factor=ei_factor, rho_a_factor=rho_a_factor, spin_error=spin_error))
+    return fe, planar_modes(fe)
 
 
 @functools.lru_cache(maxsize=CACHE_SIZE)
@@ -89,7 +101,7 @@ def _modal_plant(spec) -> ModalPlant:
 def loop_matrix(point: Point) -> np.ndarray:
     """The point's closed-loop matrix (continuous state matrix or sampled transition matrix)."""
     s = point.scenario
-    A, B, C = plant_matrices(s)
+    A, B, C = plant_matrices(s, point.plant_modes)
     loop = SimpleNamespace(A=A, B=B * s.actuator_gain, C=s.sensor_gain * C)  # what the controller sees
     if point.method == "continuous":
         return continuous_closed_loop(loop, design_for(s))

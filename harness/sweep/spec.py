@@ -14,6 +14,7 @@
 
     [stability]                    # vectorised closed-loop eigenvalues, linear plants (fe, modal)
     loop = "continuous"            # or "sampled": the exact 20 kHz loop, computation delay included
+    modes = 24                     # fe only: the FE plant on its first 24 planar modes (default: full order)
     [stability.grid]
     eta = { start = 0, stop = 10, num = 101 }
     [stability.monte_carlo]        # seeded sample, crossed with the section's grid
@@ -41,14 +42,16 @@ import numpy as np
 
 from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, InputError
+from plants.fe_plant import FE_PLANT_ELEMENTS
 
-SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop")}
+SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop", "modes")}
 TOP_LEVEL = ("name", "description", "per_point_limit", "base", *SECTIONS)
 LOOPS = ("continuous", "sampled")
 LINEAR_PLANTS = ("fe", "modal")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 DEFAULT_LIMIT = 120.0  # s per time-simulated point
 DEFAULT_RECORDINGS = 3
+MAX_PLANT_MODES = 3 * FE_PLANT_ELEMENTS  # DOFs of the FE plant: u, w, w' per node
 FIELD_TYPES = {f.name: f.type for f in fields(Scenario)}
 AXES = (*FIELD_TYPES, "rpm")
 SIGNIFICANT = 12  # axis values are rounded to this many digits, so 0.1 * 3 and 0.3 give one key
@@ -68,15 +71,18 @@ class Point:
 
     scenario: Scenario
     method: str
+    plant_modes: int | None = None  # stability points of the fe plant: reduced to its first N planar modes
 
     @property
     def key(self) -> str:
         """Hash of the full configuration: the resume key of this point's result row."""
-        text = json.dumps([self.method, self.scenario.key()], sort_keys=True)
+        reduced = [] if self.plant_modes is None else [self.plant_modes]
+        text = json.dumps([self.method, self.scenario.key(), *reduced], sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     def columns(self) -> dict:
-        return {"key": self.key, "method": self.method, **self.scenario.key(), "rpm": eta_to_rpm(self.scenario.eta)}
+        return {"key": self.key, "method": self.method, **self.scenario.key(), "rpm": eta_to_rpm(self.scenario.eta),
+                "plant_modes": self.plant_modes}
 
 
 @dataclass(frozen=True)
@@ -149,12 +155,15 @@ def _section(name: str, table: dict, base: dict, where: str) -> Section:
             for value in dict.fromkeys(values):
                 _scenario(_with_eta({**base, axis: value}, here), f"{where} [{label}] {axis} = {value!r}")
     method = "simulate" if name == "simulate" else _loop(table.get("loop", "continuous"), here)
+    modes = table.get("modes")
+    if modes is not None and (isinstance(modes, bool) or not isinstance(modes, int) or not 1 <= modes <= MAX_PLANT_MODES):
+        raise InputError(f"{here}: modes must be an integer in 1..{MAX_PLANT_MODES} (planar modes of the FE plant), got {modes!r}")
     count = len(next(iter(samples.values()))) if samples else 1
     points: dict[str, Point] = {}
     for combo in itertools.product(*axes.values()):
         for k in range(count):
             values = {**base, **dict(zip(axes, combo, strict=True)), **{a: v[k] for a, v in samples.items()}}
-            point = Point(_scenario(_with_eta(values, here), f"{here} point {values}"), method)
+            point = Point(_scenario(_with_eta(values, here), f"{here} point {values}"), method, modes)
             points.setdefault(point.key, point)  # repeated values: one point
     if name == "stability":
         for point in points.values():
@@ -190,6 +199,8 @@ def _check_linear(point: Point, where: str) -> None:
                          'use saturation = "none" or [simulate]')
     if s.spin_up > 0:
         raise InputError(f"{where}: spin_up {s.spin_up!r} makes the plant time-varying; use spin_up = 0 or [simulate]")
+    if point.plant_modes is not None and s.plant != "fe":
+        raise InputError(f"{where}: modes reduces the fe plant; the {s.plant} plant is already {s.plant} (drop modes)")
     if s.delay_samples and point.method == "continuous":
         raise InputError(f"{where}: delay_samples {s.delay_samples} needs loop = \"sampled\" "
                          "(the continuous loop has no delay)")
