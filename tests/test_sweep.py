@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -209,3 +210,31 @@ def test_plant_cache_keeps_one_simulator_per_thread():
     thread.start()
     thread.join()
     assert theirs[0] is not mine and theirs[0].data is not mine.data
+
+
+def test_reduced_fe_plant_keeps_the_stability_map():
+    """The FE plant on its planar modes: with all 72 it is the full-order plant (a change of basis);
+    with the 24 of sweeps/spin_rate.toml the abscissa stays within 1e-3 1/s, here on the map's
+    corners and its worst point (eta 27, EI x 0.79, undamped, scheme 2: measured 1.2e-4 1/s)."""
+    from harness.sweep.linear import abscissae, loop_matrix
+
+    points = [Point(Scenario(scheme=scheme, eta=eta, ei_factor=ei, damping=damping), "continuous")
+              for scheme, eta, ei, damping in [("nonrotating", 27.0, 0.79, 0.0), ("rotating", 30.0, 1.21, 0.001),
+                                               ("rotating", 0.0, 0.79, 0.02), ("nonrotating", 15.0, 1.0, 0.02)]]
+    def abscissa(modes):
+        matrices = [loop_matrix(replace(p, plant_modes=modes)) for p in points]
+        return abscissae(matrices, ["continuous"] * len(points), [5e-5] * len(points))
+
+    full = abscissa(None)
+    np.testing.assert_allclose(abscissa(72), full, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(abscissa(24) - full)) < 1e-3
+    assert np.max(np.abs(abscissa(12) - full)) > 1e-3  # the check can fail: too few modes miss it
+
+
+def test_reduced_plant_is_for_the_fe_stability_map_only(tmp_path):
+    with pytest.raises(InputError, match="modes reduces the fe plant"):
+        load_sweep(write(tmp_path, '[stability]\nmodes = 24\n[stability.grid]\nplant = "modal"\n'))
+    with pytest.raises(InputError, match=r"modes must be an integer in 1\.\.72"):
+        load_sweep(write(tmp_path, '[stability]\nmodes = 0\n'))
+    spec = load_sweep(write(tmp_path, '[stability]\nmodes = 24\n'))
+    assert spec.points[0].plant_modes == 24 and spec.points[0].key != replace(spec.points[0], plant_modes=None).key
