@@ -5,12 +5,14 @@ for the linear plants) to the plant alone, in one process. Goal: at most 1.10 fo
 The plant alone is, for the linear plants (fe, modal), their bare recurrence x_{k+1} = Phi x_k +
 Gamma F_k in a Python loop (what LinearPlant.step computes, without output or checks); for
 Exudyn and MuJoCo, plant.step() with zero force (the simulator's steps with the plant's sensor
-read-out and divergence check, nothing of the harness). Best of REPEAT, to damp other load."""
+read-out and divergence check, nothing of the harness). Best of REPEAT, to damp other load.
+BLAS on one thread, as validate runs."""
 
 import sys
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from harness.closed_loop.runner import run_closed_loop
 from harness.closed_loop.scenario import Scenario
@@ -57,7 +59,9 @@ def overheads(plants: list[str], duration: float = DURATION, repeat: int = REPEA
 
 def main(plants: list[str]) -> None:
     print(f"{'plant':>7} {'closed loop [s/s]':>18} {'plant alone [s/s]':>18} {'overhead ratio':>15}  goal <= {GOAL:.2f}")
-    for name, (loop, alone, ratio) in overheads(plants).items():
+    with threadpool_limits(limits=1, user_api="blas"):  # as validate runs: small matrices, no thread contention
+        measured = overheads(plants)
+    for name, (loop, alone, ratio) in measured.items():
         print(f"{name:>7} {loop:>18.3f} {alone:>18.3f} {ratio:>15.3f}  {'ok' if ratio <= GOAL else 'MISSED'}")
 
 
