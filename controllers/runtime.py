@@ -44,30 +44,69 @@ class DigitalController:
             Ld = placement_gain(Ad, design.C_s, np.exp(design.observer_poles * self.control_period))
         else:  # scheme "off": the estimate stays at zero
             Ld = np.zeros_like(design.observer_gain)
-        self._set_gains(Ad, Bd, Ld, design.C_s, design.controller_gain)
+        self.Ad, self.Bd, self.Ld, self.C, self.K = Ad, Bd, Ld, design.C_s, design.controller_gain
         self._allocate()
 
+    retunes = False  # a subclass whose gains change between steps (scheduling) takes the two-product step
+
     def _allocate(self) -> None:
-        """step() does two small products on preallocated buffers: command = -G_c xhat_k, then
-        xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k]; two buffers alternate."""
+        """The step's matrices and buffers, from the current gains."""
         n, n_act = self.Ad.shape[0], self.K.shape[0]
-        self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
-        self._x = [b[:n] for b in self._buffers]
-        self._f = [b[n : n + n_act] for b in self._buffers]
-        self._y = [b[n + n_act :] for b in self._buffers]
-        self._command = np.zeros(n_act)
         self._pending = np.zeros((self.delay_samples, n_act))
+        self._current = 0
+        self._fused = self.saturation is None and not self.retunes
+        if self._fused:
+            # Linear: one product per step, [F_{k+1}; xi_{k+1}] = [[Cc Ac, Cc Bc], [Ac, Bc]] [xi_k; y_k]
+            # on two alternating buffers [F_k, xi_k, y_k] (see state_space()).
+            Ac, Bc, Cc = self.state_space()
+            self._update = np.block([[Cc @ Ac, Cc @ Bc], [Ac, Bc]])
+            self._buffers = [np.zeros(n_act + self._update.shape[1]) for _ in range(2)]
+            self._x = [b[n_act : n_act + n] for b in self._buffers]
+            self._f = [b[:n_act] for b in self._buffers]
+            self._y = [b[n_act + Ac.shape[0] :] for b in self._buffers]
+            self._xi_at, self._y_at = n_act, n_act + Ac.shape[0]
+        else:
+            # Saturated (or retuned): command = clip(-G_c xhat_k), then xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k].
+            self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
+            self._negK = -self.K
+            self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
+            self._x = [b[:n] for b in self._buffers]
+            self._f = [b[n : n + n_act] for b in self._buffers]
+            self._y = [b[n + n_act :] for b in self._buffers]
+            self._command = np.zeros(n_act)
         self.reset()
 
-    def _set_gains(self, Ad: np.ndarray, Bd: np.ndarray, Ld: np.ndarray, C: np.ndarray, K: np.ndarray) -> None:
-        """The discrete observer (Ad, Bd, Ld, C_s) and the gain G_c; the step matrices are
-        rewritten in place once they exist (a scheduled controller retunes between steps)."""
+    def _retune(self, Ad: np.ndarray, Bd: np.ndarray, Ld: np.ndarray, C: np.ndarray, K: np.ndarray) -> None:
+        """New observer (Ad, Bd, Ld, C_s) and gain G_c between two steps, the estimate kept (the
+        two-product step only: ``retunes``)."""
         self.Ad, self.Bd, self.Ld, self.C, self.K = Ad, Bd, Ld, C, K
-        update = np.hstack([Ad - Ld @ C, Bd, Ld])
-        if hasattr(self, "_update"):
-            self._update[:], self._negK[:] = update, -K
-        else:
-            self._update, self._negK = update, -K
+        self._update[:] = np.hstack([Ad - Ld @ C, Bd, Ld])
+        self._negK[:] = -K
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The unsaturated controller as a discrete system from measurement to applied force:
+        xi_{k+1} = Ac xi_k + Bc y_k, F_k = Cc xi_k, xi = [xhat; forces pending] (the observer is fed
+        the force actually applied)."""
+        K, Ad, Bd, Ld, C_s = self.K, self.Ad, self.Bd, self.Ld, self.C
+        s, a, d = Ad.shape[0], K.shape[0], self.delay_samples
+        if d == 0:
+            return Ad - Bd @ K - Ld @ C_s, Ld, -K
+        size = s + d * a
+        Ac = np.zeros((size, size))
+        oldest = slice(s, s + a)  # the force applied now
+        Ac[:s, :s], Ac[:s, oldest] = Ad - Ld @ C_s, Bd
+        for j in range(d - 1):  # the queue moves one place per period
+            Ac[s + j * a : s + (j + 1) * a, s + (j + 1) * a : s + (j + 2) * a] = np.eye(a)
+        Ac[s + (d - 1) * a :, :s] = -K  # newest command, applied d periods later
+        Bc = np.vstack([Ld, np.zeros((d * a, Ld.shape[1]))])
+        Cc = np.zeros((a, size))
+        Cc[:, oldest] = np.eye(a)
+        return Ac, Bc, Cc
+
+    @property
+    def is_null(self) -> bool:
+        """Scheme "off": its internal model never leaves zero, so it adds no states to a loop."""
+        return not (self.K.any() or self.Ld.any())
 
     @property
     def estimate(self) -> np.ndarray:
@@ -86,6 +125,12 @@ class DigitalController:
     def step(self, y: np.ndarray) -> np.ndarray:
         """Take the measurement y_k, return the force F_k held over the next period."""
         k = self._current
+        if self._fused:
+            buffer, y_at = self._buffers[k], self._y_at
+            buffer[y_at:] = y
+            np.dot(self._update, buffer[self._xi_at :], out=self._buffers[1 - k][:y_at])
+            self._current = 1 - k
+            return buffer[: self._xi_at].copy()
         command, force = self._command, self._f[k]
         np.dot(self._negK, self._x[k], out=command)
         if self.saturation is not None:

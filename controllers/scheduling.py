@@ -135,6 +135,7 @@ class ScheduledController(DigitalController):
                  saturation: float | None = None) -> None:
         grid = [DigitalController(d, control_period) for d in schedule.designs]
         self.schedule = schedule
+        self.retunes = len(schedule.rates) > 1  # one grid point (constant spin): the rotating scheme's controller
         self._pieces = [np.stack([getattr(c, name) for c in grid]) for name in ("Ad", "Bd", "Ld", "C", "K")]
         self._slopes = [np.diff(piece, axis=0) for piece in self._pieces]  # per grid interval
         super().__init__(schedule.final, control_period, delay_samples, saturation)
@@ -150,9 +151,8 @@ class ScheduledController(DigitalController):
         """A fixed DigitalController equal to this one at spin rate omega (frozen-spin loop analysis)."""
         frozen = copy.copy(self)
         frozen.__class__ = DigitalController
-        del frozen._update, frozen._negK  # its own step matrices and buffers, not this controller's
-        frozen._set_gains(*self.gains_at(omega))
-        frozen._allocate()
+        frozen.Ad, frozen.Bd, frozen.Ld, frozen.C, frozen.K = self.gains_at(omega)
+        frozen._allocate()  # its own step matrices and buffers, not this controller's
         return frozen
 
     def reset(self) -> None:
@@ -162,8 +162,8 @@ class ScheduledController(DigitalController):
 
     def step(self, y: np.ndarray) -> np.ndarray:
         rate = self.schedule.spin.rate(self._step * self.control_period)
-        if rate != self._rate:  # constant once the ramp is over: nothing to retune
-            self._set_gains(*self.gains_at(rate))
+        if self.retunes and rate != self._rate:  # constant once the ramp is over: nothing to retune
+            self._retune(*self.gains_at(rate))
             self._rate = rate
         self._step += 1
         return super().step(y)

@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from harness.cli.options import add_study_argument, study_from_args
-from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, validation
+from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, forked_map, machine_cores, validation
 from plants.registry import PLANTS
 
 
@@ -24,6 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="logs/validate", help="output folder (default logs/validate)")
     parser.add_argument("--plants", nargs="+", help=f"plants to run (default: the study's, else {' '.join(DEFAULT_PLANTS)})")
     parser.add_argument("--strict", action="store_true", help="exit 1 if any agreement check fails")
+    parser.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 runs in this process)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from harness.validation.report import agreement_table, write_report
     from plants.beam import InputError
 
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
     study = study_from_args(args)
     plants = args.plants or list(study.plant_names())
     unknown = [p for p in plants if p not in PLANTS]
@@ -44,11 +47,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--duration must be > 0 s, got {args.duration!r}")
     duration = args.duration or ((study.validate.quick_duration or QUICK_DURATION) if args.quick else (study.duration or DURATION))
     out = output_dir(args.out)
-    payload, results = validation(plants, duration, out, progress=sys.stderr, study=study)
+    workers = machine_cores() if args.workers is None else args.workers
+    payload, results = validation(plants, duration, out, progress=sys.stderr, workers=workers, study=study)
     sections, extra = study_sections(study, plants, duration, out, results, progress=sys.stderr)
     payload |= extra
     write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results, setting=setting(study), sections=sections)
+    report = write_report(out, payload, results, run_all=lambda calls: forked_map(calls, workers), setting=setting(study),
+                          sections=sections)
     print(agreement_table(payload["agreement"]))
     for name, reason in payload["unavailable"].items():
         print(f"{name}: {reason}")

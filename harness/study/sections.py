@@ -109,7 +109,7 @@ def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarra
                 plants[key] = plant, column, open_lag
             plant, column, open_lag = plants[key]
             frozen = controller.frozen(float(rate)) if isinstance(controller, ScheduledController) else controller
-            abscissae.append(sampled_loop_abscissa(linear, plant, frozen))
+            abscissae.append(sampled_loop_abscissa(linear, plant.linearise(), frozen))
             loop = transition_closed_loop(plant.Phi, plant.Gamma * scenario.actuator_gain, scenario.sensor_gain * plant.C, frozen)
             forced = np.zeros((loop.shape[0], 1))
             forced[: len(column)] = column
