@@ -39,17 +39,23 @@ class DigitalController:
         self.control_period = float(control_period)
         self.delay_samples = int(delay_samples)
         self.saturation = None if saturation is None else np.asarray(saturation, float)
-        self.K = design.controller_gain
-        self.C = design.C_s
-        self.Ad, self.Bd = zoh(design.A_s, design.B_s, self.control_period)
+        Ad, Bd = zoh(design.A_s, design.B_s, self.control_period)
         if np.any(design.observer_gain):
-            self.Ld = placement_gain(self.Ad, self.C, np.exp(design.observer_poles * self.control_period))
+            Ld = placement_gain(Ad, design.C_s, np.exp(design.observer_poles * self.control_period))
         else:  # scheme "off": the estimate stays at zero
-            self.Ld = np.zeros_like(design.observer_gain)
-        n, n_act = design.A_s.shape[0], self.K.shape[0]
+            Ld = np.zeros_like(design.observer_gain)
+        self.Ad, self.Bd, self.Ld, self.C, self.K = Ad, Bd, Ld, design.C_s, design.controller_gain
+        self._allocate()
+
+    retunes = False  # a subclass whose gains change between steps (scheduling) takes the two-product step
+
+    def _allocate(self) -> None:
+        """The step's matrices and buffers, from the current gains."""
+        n, n_act = self.Ad.shape[0], self.K.shape[0]
         self._pending = np.zeros((self.delay_samples, n_act))
         self._current = 0
-        if self.saturation is None:
+        self._fused = self.saturation is None and not self.retunes
+        if self._fused:
             # Linear: one product per step, [F_{k+1}; xi_{k+1}] = [[Cc Ac, Cc Bc], [Ac, Bc]] [xi_k; y_k]
             # on two alternating buffers [F_k, xi_k, y_k] (see state_space()).
             Ac, Bc, Cc = self.state_space()
@@ -60,7 +66,7 @@ class DigitalController:
             self._y = [b[n_act + Ac.shape[0] :] for b in self._buffers]
             self._xi_at, self._y_at = n_act, n_act + Ac.shape[0]
         else:
-            # Saturated: command = clip(-G_c xhat_k), then xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k].
+            # Saturated (or retuned): command = clip(-G_c xhat_k), then xhat_{k+1} = [Ad - Ld C_s, Bd, Ld] @ [xhat_k; F_k; y_k].
             self._update = np.hstack([self.Ad - self.Ld @ self.C, self.Bd, self.Ld])
             self._negK = -self.K
             self._buffers = [np.zeros(self._update.shape[1]) for _ in range(2)]
@@ -69,6 +75,13 @@ class DigitalController:
             self._y = [b[n + n_act :] for b in self._buffers]
             self._command = np.zeros(n_act)
         self.reset()
+
+    def _retune(self, Ad: np.ndarray, Bd: np.ndarray, Ld: np.ndarray, C: np.ndarray, K: np.ndarray) -> None:
+        """New observer (Ad, Bd, Ld, C_s) and gain G_c between two steps, the estimate kept (the
+        two-product step only: ``retunes``)."""
+        self.Ad, self.Bd, self.Ld, self.C, self.K = Ad, Bd, Ld, C, K
+        self._update[:] = np.hstack([Ad - Ld @ C, Bd, Ld])
+        self._negK[:] = -K
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The unsaturated controller as a discrete system from measurement to applied force:
@@ -112,7 +125,7 @@ class DigitalController:
     def step(self, y: np.ndarray) -> np.ndarray:
         """Take the measurement y_k, return the force F_k held over the next period."""
         k = self._current
-        if self.saturation is None:
+        if self._fused:
             buffer, y_at = self._buffers[k], self._y_at
             buffer[y_at:] = y
             np.dot(self._update, buffer[self._xi_at :], out=self._buffers[1 - k][:y_at])
@@ -120,7 +133,8 @@ class DigitalController:
             return buffer[: self._xi_at].copy()
         command, force = self._command, self._f[k]
         np.dot(self._negK, self._x[k], out=command)
-        np.clip(command, -self.saturation, self.saturation, out=command)
+        if self.saturation is not None:
+            np.clip(command, -self.saturation, self.saturation, out=command)
         if self.delay_samples:
             force[:] = self._pending[self._head]
             self._pending[self._head] = command

@@ -37,13 +37,13 @@ CACHE_SIZE = 64  # plant configurations / controllers kept per process
 
 
 @functools.lru_cache(maxsize=CACHE_SIZE)
-def _controller(scheme: str, eta: float, period: float, delay: int) -> DigitalController:
-    return DigitalController(design_for(Scenario(scheme=scheme, eta=eta, control_period=period)), period, delay)
+def _controller(scheme: str, eta: float, period: float, delay: int, setup: str) -> DigitalController:
+    return DigitalController(design_for(Scenario(scheme=scheme, eta=eta, control_period=period, setup=setup)), period, delay)
 
 
 def controller_for(s: Scenario) -> DigitalController:
     """The scenario's digital controller (its matrices are read here, it is never stepped), once per design."""
-    return _controller(s.scheme, s.eta, s.control_period, s.delay_samples)
+    return _controller(s.scheme, s.eta, s.control_period, s.delay_samples, s.setup)
 
 
 @dataclass(frozen=True)
@@ -70,32 +70,34 @@ class FEPieces:
 def plant_matrices(scenario: Scenario, modes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied);
     with ``modes``, the FE plant on its first ``modes`` planar modes."""
+    options = tuple(scenario.plant_options().items())  # a study's discretisation
     if scenario.plant == "fe":
-        fe, planar = _fe_model(scenario.design_beam(), scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
+        fe, planar = _fe_model(scenario.setup, options, scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
         damping, layout = damping_matrix(fe, zeta=scenario.damping, modes=planar), scenario.plant_spec().layout
         if modes is None:
             return fe_state_space(fe, damping, layout)
         return fe_reduced_state_space(fe, damping, layout, modes, planar)
-    plant = _modal_plant(scenario.plant_spec())
+    plant = _modal_plant(scenario.plant_spec(), options)
     return plant.A, plant.B, plant.C
 
 
 @functools.lru_cache(maxsize=4)
-def _fe_pieces(beam: Beam) -> FEPieces:
-    return FEPieces.assemble(beam)
+def _fe_pieces(beam: Beam, options: tuple) -> FEPieces:
+    return FEPieces.assemble(beam, **dict(options))
 
 
 @functools.lru_cache(maxsize=16)
-def _fe_model(beam: Beam, eta: float, ei_factor: float, rho_a_factor: float, spin_error: float):
+def _fe_model(setup: str, options: tuple, eta: float, ei_factor: float, rho_a_factor: float, spin_error: float):
     """The FE model of a plant configuration and its planar modes, shared by its dampings and schemes
     (consecutive points: the sweep orders stability points by model)."""
-    fe = _fe_pieces(beam).model(Scenario(eta=eta, ei_factor=ei_factor, rho_a_factor=rho_a_factor, spin_error=spin_error))
+    scenario = Scenario(eta=eta, ei_factor=ei_factor, rho_a_factor=rho_a_factor, spin_error=spin_error, setup=setup)
+    fe = _fe_pieces(scenario.design_beam(), options).model(scenario)
     return fe, planar_modes(fe)
 
 
 @functools.lru_cache(maxsize=CACHE_SIZE)
-def _modal_plant(spec) -> ModalPlant:
-    return ModalPlant(spec)  # only its matrices are read here, so a worker's threads may share it
+def _modal_plant(spec, options: tuple) -> ModalPlant:
+    return ModalPlant(spec, **dict(options))  # only its matrices are read here, so a worker's threads may share it
 
 
 def loop_matrix(point: Point) -> np.ndarray:
