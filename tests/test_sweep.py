@@ -92,8 +92,11 @@ eta = { start = 0, stop = 9, num = 10 }
 
 
 def test_small_sweep_on_a_two_worker_cluster_isolates_failures(client, tmp_path, capsys):
+    """Refused points are rows with their error, the rest is written, and the sweep exits 1 naming them."""
     path, out = write(tmp_path, SMALL), tmp_path / "out"
-    assert main(["sweep", str(path), "--scheduler", client.scheduler.address, "--out", str(out)]) == 0
+    assert main(["sweep", str(path), "--scheduler", client.scheduler.address, "--out", str(out)]) == 1
+    named = [line for line in capsys.readouterr().err.splitlines() if line.startswith("point ")]
+    assert len(named) == 8 and all("control_period=0.001" in line and "Nyquist 500 Hz" in line for line in named)
     rows = Dataset(out / "results").rows()
     spec = load_sweep(path)
     assert sorted(r["key"] for r in rows) == sorted(p.key for p in spec.points) and len(rows) == 16 + 20
@@ -109,40 +112,99 @@ def test_small_sweep_on_a_two_worker_cluster_isolates_failures(client, tmp_path,
     assert "x InputError: control period 0.001 s (Nyquist 500 Hz)" in (out / "summary.md").read_text()
 
 
-RESUME = """
-name = "resume"
+# Three fe runs of 5 ms, then three of 3 s (~100 times longer): the points are ordered by their
+# configuration, equal here, so they run in file order and the short rows are on disk while the
+# long runs go on.
+TAIL = """
+name = "tail"
 [base]
-plant = "modal"
-duration = 0.3
+plant = "fe"
 [simulate]
 recordings = 0
 [simulate.grid]
-scheme = ["rotating", "nonrotating", "off"]
-eta = { start = 0, stop = 7, num = 8 }
+duration = [0.005, 3.0]
+initial = ["tip-load:5", "tip-load:10", "tip-load:15"]
 """
 
 
-def test_resume_after_a_kill_runs_exactly_the_missing_points(client, tmp_path):
-    path, out = write(tmp_path, RESUME), tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    job = subprocess.Popen([sys.executable, "-m", "harness", "sweep", str(path), "--scheduler", client.scheduler.address,
-                            "--out", str(out), "--flush-rows", "1"], cwd=ROOT, env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    dataset_dir = out / "results"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(list(dataset_dir.glob("*.parquet"))) < 4:
-        time.sleep(0.02)
-    job.send_signal(signal.SIGKILL)
-    job.wait()
-    dataset = Dataset(dataset_dir)
-    done = {r["key"] for r in dataset.rows()}
+def short_and_long(spec) -> tuple[set[str], set[str]]:
+    short = {p.key for p in spec.points if p.scenario.duration < 1}
+    return short, {p.key for p in spec.points} - short
+
+
+def start_sweep(path: Path, out: Path, *cluster: str) -> subprocess.Popen:
+    """The sweep command on ``cluster`` (its options), in a session of its own (its workers too)."""
+    return subprocess.Popen([sys.executable, "-m", "harness", "sweep", str(path), *cluster, "--out", str(out)],
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def rows_once_on_disk(job: subprocess.Popen, folder: Path, keys: set[str], wait: float = 300.0) -> dict[str, dict]:
+    """The dataset's rows once ``keys`` are all in it while ``job`` still runs (bounded wait)."""
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        assert job.poll() is None, "the sweep ended early:\n" + "".join(job.communicate())
+        if folder.exists() and list(folder.glob("*.parquet")):
+            rows = {r["key"]: r for r in Dataset(folder).rows()}
+            if keys <= rows.keys():
+                return rows
+        time.sleep(0.1)
+    os.killpg(job.pid, signal.SIGKILL)
+    raise AssertionError(f"the finished points were not on disk within {wait:g} s")
+
+
+def test_killed_sweep_keeps_every_finished_point_and_resume_runs_the_rest(client, tmp_path):
+    """The short runs' rows reach the disk while the long runs go on (each row within ~1 s of its
+    arrival, not in batches of 32 or at the end); a SIGKILL of the sweep keeps them all, and a rerun
+    evaluates exactly the missing points."""
+    path, out = write(tmp_path, TAIL), tmp_path / "out"
     spec = load_sweep(path)
-    every = {p.key for p in spec.points}
-    assert 4 <= len(done) < len(every)
-    outcome = run_sweep(spec, dataset, client, progress=None)
-    assert sorted(outcome.ran) == sorted(every - done) and outcome.skipped == len(done)
-    assert sorted(r["key"] for r in dataset.rows()) == sorted(every)
-    assert run_sweep(spec, dataset, client, progress=None).ran == []  # nothing left: nothing runs
+    short, long = short_and_long(spec)
+    job = start_sweep(path, out, "--scheduler", client.scheduler.address)
+    try:
+        seen = rows_once_on_disk(job, out / "results", short)
+    finally:
+        os.killpg(job.pid, signal.SIGKILL)
+        job.communicate()
+    assert seen.keys() == short  # on disk while the long runs went on
+    dataset = Dataset(out / "results")
+    kept = {r["key"]: r for r in dataset.rows()}
+    assert kept == seen and all(r["error"] is None for r in kept.values())
+    quick = replace(spec, per_point_limit=0.5)  # the rerun: the long runs time out
+    outcome = run_sweep(quick, dataset, client, progress=None)
+    assert sorted(outcome.ran) == sorted(long) and outcome.skipped == len(short)
+    assert sorted(r["key"] for r in dataset.rows()) == sorted(p.key for p in spec.points)
+    assert run_sweep(quick, dataset, client, progress=None).ran == []  # nothing left: nothing runs
+
+
+def test_ctrl_c_ends_the_sweep_and_its_workers_without_tracebacks(tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the whole process group) during the long runs: exit 130, the
+    finished rows kept, no traceback, and no process of the sweep left."""
+    path, out = write(tmp_path, TAIL), tmp_path / "out"
+    job = start_sweep(path, out, "--workers", "1")
+    try:
+        seen = rows_once_on_disk(job, out / "results", short_and_long(load_sweep(path))[0])
+        os.killpg(job.pid, signal.SIGINT)
+        stdout, stderr = job.communicate(timeout=120)
+    finally:
+        if job.poll() is None:
+            os.killpg(job.pid, signal.SIGKILL)
+            job.communicate()
+    assert job.returncode == 130, stdout + stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr, stderr
+    assert seen.keys() <= {r["key"] for r in Dataset(out / "results").rows()}
+    deadline = time.monotonic() + 30  # the workers are gone (their nanny waits for them)
+    while time.monotonic() < deadline and _group_alive(job.pid):
+        time.sleep(0.1)
+    assert not _group_alive(job.pid), "worker processes of the sweep outlived it"
+
+
+def _group_alive(group: int) -> bool:
+    try:
+        os.killpg(group, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def test_monte_carlo_is_seeded_and_shared_across_the_grid(tmp_path):

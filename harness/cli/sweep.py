@@ -11,6 +11,10 @@ as grids or a seeded Monte Carlo sample; every point is a closed-loop run throug
 
 Output folder (default logs/sweep/NAME): results/ (the dataset; rerunning skips what is there),
 summary.md, stability_*.png, tip_rms.png, recordings/worst*.rrd, sweep.json.
+
+Exit status: 0 when every point has a result (a divergence or a time-out is one), 1 when a point
+failed with an exception (they are named on stderr; their rows carry the error, --retry-failed
+reruns them), 2 for bad input, 130 on Ctrl-C (the points that finished are kept).
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import argparse
 import sys
 
 from harness.sweep.execute import FLUSH_ROWS, FLUSH_SECONDS
+
+FAILURES_NAMED = 10  # failed points named on stderr (all of them are in the results)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,8 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", help="output folder (default logs/sweep/NAME, NAME from the sweep file)")
     parser.add_argument("--retry-failed", action="store_true", help="rerun points whose stored row has an error")
     parser.add_argument("--flush-rows", type=int, default=FLUSH_ROWS,
-                        help=f"time-simulated rows per Parquet part (default {FLUSH_ROWS}; a part is also written "
-                             f"every {FLUSH_SECONDS:g} s); 1 puts every row on disk as it arrives")
+                        help=f"time-simulated rows per Parquet part (default {FLUSH_ROWS}; a part is also written once "
+                             f"its first row has waited {FLUSH_SECONDS:g} s); 1 puts every row on disk as it arrives")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,4 +80,12 @@ def run(args: argparse.Namespace) -> int:
     })
     print(summary.read_text())
     print(f"summary: {summary}\nresults: {dataset.folder}")
+    failed = [r for r in rows if r["error"] is not None and not r["diverged"] and not r["timed_out"]]
+    for r in failed[:FAILURES_NAMED]:
+        where = ", ".join(f"{axis}={r[axis]}" for axis in dict.fromkeys(a for s in spec.sections for a in s.varying))
+        print(f"point {r['key']} ({r['method']}{': ' + where if where else ''}) failed: {r['error']}", file=sys.stderr)
+    if failed:
+        more = f" ({len(failed) - FAILURES_NAMED} more in {summary})" if len(failed) > FAILURES_NAMED else ""
+        print(f"{len(failed)} of {len(rows)} points failed with an exception{more}; rerun with --retry-failed", file=sys.stderr)
+        return 1
     return 0

@@ -4,8 +4,10 @@ Workers keep caches (plants keyed by (plant, PlantSpec) per worker thread, since
 stepped by one thread only; designs per process, being read-only), so each configuration is built
 once per worker. Every failure stays inside its row: an exception, a divergence, or the per-point
 wall-time limit (the runner's deadline). The dataset folder holds one small Parquet file per
-flushed batch, each written to a hidden temporary name and renamed, so a kill loses at most the
-batch in memory; a rerun skips every key on disk.
+flushed batch, each written to a hidden temporary name and renamed; a batch is written within
+FLUSH_SECONDS of its first row's arrival, so a kill loses only the points of the last second; a
+rerun skips every key on disk. A Ctrl-C reaches the client only (LocalCluster workers ignore
+it): what arrived is written and the workers are shut down.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -36,7 +39,8 @@ from plants.beam import InputError
 
 CHUNK = 128  # stability points per task: one batched eigvals call each
 FLUSH_ROWS = 32  # simulated rows per Parquet file ...
-FLUSH_SECONDS = 5.0  # ... or sooner, so a kill loses little
+FLUSH_SECONDS = 1.0  # ... or fewer, once the first has waited this long: a kill loses one second at most
+POLL_SECONDS = 0.05  # how often the client looks for finished tasks
 
 RESULT_COLUMNS = {
     "key": pa.string(), "method": pa.string(), "rpm": pa.float64(), "plant_modes": pa.int64(),
@@ -217,9 +221,23 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     count = machine_cores() if workers is None else workers
     if count < 1:
         raise InputError(f"--workers must be an integer >= 1, got {count}")
-    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with _sigint_ignored():  # inherited by the spawned workers: a terminal's Ctrl-C stops the client, not them
+        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as client:
         yield client
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def pending_points(spec: SweepSpec, dataset: Dataset, retry_failed: bool = False) -> list[Point]:
@@ -246,24 +264,32 @@ def run_sweep(spec: SweepSpec, dataset: Dataset, client, *, progress: TextIO | N
         futures[client.submit(stability_rows, chunk, key=f"sweep-stability-{chunk[0].key}-{len(chunk)}")] = chunk
     for point in simulated:
         futures[client.submit(simulate_point, point, spec.per_point_limit, key=f"sweep-point-{point.key}")] = [point]
-    ran, buffer, flushed = [], [], time.perf_counter()
+    ran, buffer, waiting_since = [], [], None
+    arriving = as_completed(list(futures))
     try:
-        for future in as_completed(list(futures)):
-            points = futures.pop(future)
-            if future.status == "finished":
-                rows = future.result()
-                rows = rows if isinstance(rows, list) else [rows]
-            else:  # the task itself was lost (worker killed, unpicklable result, ...)
-                error = future.exception()
-                rows = [p.columns() | {"error": f"{type(error).__name__}: {error}"} for p in points]
-            future.release()
-            ran += [r["key"] for r in rows]
-            buffer += rows
-            meter.update(rows)
-            # a stability chunk is a batch of its own; simulated rows are gathered into parts
-            if len(rows) > 1 or len(buffer) >= flush_rows or time.perf_counter() - flushed >= FLUSH_SECONDS:
+        while not arriving.is_empty():
+            ready = arriving.next_batch(block=False)
+            for future in ready:
+                points = futures.pop(future)
+                if future.status == "finished":
+                    rows = future.result()
+                    rows = rows if isinstance(rows, list) else [rows]
+                else:  # the task itself was lost (worker killed, unpicklable result, ...)
+                    error = future.exception()
+                    rows = [p.columns() | {"error": f"{type(error).__name__}: {error}"} for p in points]
+                future.release()
+                ran += [r["key"] for r in rows]
+                meter.update(rows)
+                if len(rows) > 1:  # a stability chunk is a part of its own
+                    dataset.append(rows)
+                    continue
+                buffer += rows  # simulated rows are gathered into parts
+                waiting_since = waiting_since or time.perf_counter()
+            if buffer and (len(buffer) >= flush_rows or time.perf_counter() - waiting_since >= FLUSH_SECONDS):
                 dataset.append(buffer)
-                buffer, flushed = [], time.perf_counter()
+                buffer, waiting_since = [], None
+            if not ready:
+                time.sleep(POLL_SECONDS)
     finally:
         meter.close()
         dataset.append(buffer)  # Ctrl-C: what arrived is kept
