@@ -7,12 +7,13 @@ STAMP := $(VENV)/.installed
 export EXUDYN_NO_USER_SETTINGS := 1
 export MPLBACKEND := Agg
 
-.PHONY: validate test test-long bench golden viewer-check clean
+.PHONY: validate test test-long bench golden lock viewer-check clean
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every package to the version the golden values were made with
+$(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
 	@touch $(STAMP)
 
 validate: $(STAMP)
@@ -29,6 +30,10 @@ bench: $(STAMP)
 
 golden: $(STAMP)
 	$(PY) -m harness golden
+
+# after an intended upgrade (pip install -U ... in the venv): record what is installed, then `make golden`
+lock: $(STAMP)
+	{ sed -n '1,2p' constraints.txt; $(PY) -m pip freeze --exclude-editable; } > constraints.txt.new && mv constraints.txt.new constraints.txt
 
 # Not part of `make test` (it needs a browser): serves logs/validate/*.rrd with Rerun's web viewer on
 # 127.0.0.1, screenshots every tab in headless Chromium (apt-get installs it when missing) into

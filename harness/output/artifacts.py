@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.closed_loop.runner import RunResult
+from harness.output.provenance import provenance
 from plants.beam import InputError
 
 
@@ -42,7 +43,8 @@ def save_arrays(path: Path, results: list[RunResult]) -> Path:
 
 
 def write_json(path: Path, payload: dict) -> Path:
-    path.write_text(json.dumps(payload, indent=2, default=_plain) + "\n")
+    """``payload`` with its provenance (versions, commit, machine, date) as JSON."""
+    path.write_text(json.dumps(payload | {"provenance": provenance()}, indent=2, default=_plain) + "\n")
     return path
 
 

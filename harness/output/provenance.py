@@ -28,6 +28,14 @@ def provenance() -> dict:
     }
 
 
+def provenance_lines(made: dict | None = None) -> list[str]:
+    """A markdown "Provenance" section of ``made`` (default: now), for reports and recordings."""
+    made = made or provenance()
+    return ["## Provenance", "", f"- Written {made['date']} from git commit `{made['git_commit']}`, "
+            f"Python {made['python']} on {made['machine']['platform']} ({made['machine']['cpus']} CPUs).",
+            "- Packages: " + ", ".join(f"{name} {version or 'not installed'}" for name, version in made["packages"].items()) + "."]
+
+
 def git_commit(repository: Path = REPOSITORY) -> str | None:
     """HEAD of the checkout this code runs from, '+dirty' when tracked files differ from it;
     None outside a git checkout (an installed copy) or without git."""

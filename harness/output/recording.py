@@ -22,7 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from harness.closed_loop.runner import RunResult, design_for, energy_basis
-from harness.output.provenance import provenance
+from harness.output.provenance import provenance_lines
 from harness.validation.agreement import REFERENCE
 
 APPLICATION_ID = "rotating_beam_avc"
@@ -358,10 +358,7 @@ def document(results: list[RunResult], layout: Layout, *, title: str, agreement:
         state = "diverged" if s["diverged"] else "interrupted" if s["interrupted"] else "yes" if s["stable"] else "no"
         lines.append(f"| {s['plant']} | {s['scheme']} | {state} | {s['tip_rms_first'] * 1e3:.4g} | {s['tip_rms_last'] * 1e3:.4g} | "
                      f"{s['peak_force']:.3g} | {s['wall_s']:.3g} |")
-    made = provenance()
-    lines += ["", "## Provenance", "", f"- Written {made['date']} from git commit `{made['git_commit']}`, "
-              f"Python {made['python']} on {made['machine']['platform']} ({made['machine']['cpus']} CPUs).",
-              "- Packages: " + ", ".join(f"{name} {version or 'not installed'}" for name, version in made["packages"].items()) + "."]
+    lines += ["", *provenance_lines()]
     return "\n".join(lines) + "\n"
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.closed_loop.scenario import SCHEMES, Scenario
+from harness.output.provenance import provenance_lines
 from harness.sweep.execute import Outcome
 from harness.sweep.spec import FIELD_TYPES, Section, SweepSpec
 
@@ -349,6 +350,8 @@ def write_summary(path: Path, spec: SweepSpec, rows: list[dict], outcome: Outcom
     if figures or recordings:
         lines += ["## Files", ""] + [f"- ![{p.stem}]({p.name})" for p in figures]
         lines += [f"- worst point: `{p.relative_to(path.parent)}` (open with `rerun {p}`)" for p in recordings]
+        lines.append("")
+    lines += provenance_lines()
     path.write_text("\n".join(lines) + "\n")
     return path
 
