@@ -201,6 +201,8 @@ def test_run_command_json(tmp_path):
         assert key in summary
     assert Path(summary["rrd"]).exists()
     assert summary["sim_s"] == pytest.approx(0.02)
+    written = json.loads((tmp_path / "fe_rotating_zeta0.02.json").read_text())
+    assert written["provenance"]["packages"]["numpy"] and written["provenance"]["git_commit"] is not None
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,7 @@ from harness.closed_loop.runner import run_closed_loop
 from harness.closed_loop.scenario import Scenario
 from harness.output import recording as rec
 from harness.output import viewer_check as vc
-from harness.output.provenance import PACKAGES, provenance
+from harness.output.provenance import PACKAGES, REPOSITORY, provenance
 from plants.registry import PLANTS, describe
 
 SCHEMES = ("rotating", "off")
@@ -167,6 +167,16 @@ def test_provenance_names_versions_commit_and_machine():
     assert set(made["packages"]) == set(PACKAGES) and made["packages"]["numpy"] == np.__version__
     assert made["git_commit"] is None or re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", made["git_commit"])
     assert made["machine"]["cpus"] >= 1 and made["python"].count(".") == 2
+
+
+def test_installed_versions_are_the_pinned_ones():
+    """The golden values hold for the versions in constraints.txt (`make` installs those)."""
+    pinned = dict(line.split("==") for line in (REPOSITORY / "constraints.txt").read_text().splitlines()
+                  if line and not line.startswith("#"))
+    installed = provenance()["packages"]
+    assert set(PACKAGES) <= pinned.keys()
+    moved = {name: (pinned[name], installed[name]) for name in PACKAGES if installed[name] != pinned[name]}
+    assert not moved, f"installed versions differ from constraints.txt (pinned, installed): {moved}; `make lock` after an upgrade"
 
 
 @pytest.mark.parametrize("plant", list(PLANTS))

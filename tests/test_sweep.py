@@ -1,6 +1,7 @@
 """Sweeps: the sweep file, the vectorised stability path, a real 2-worker LocalCluster, resume
 after a kill, failure isolation, and bad input."""
 
+import json
 import os
 import signal
 import subprocess
@@ -109,6 +110,8 @@ def test_small_sweep_on_a_two_worker_cluster_isolates_failures(client, tmp_path,
     for name in ("summary.md", "stability_simulate.png", "stability_stability.png", "tip_rms.png", "sweep.json"):
         assert (out / name).stat().st_size > 0
     assert len(list((out / "recordings").glob("*.rrd"))) == 1
+    assert json.loads((out / "sweep.json").read_text())["provenance"]["packages"]["dask"]
+    assert "## Provenance" in (out / "summary.md").read_text()
     assert "x InputError: control period 0.001 s (Nyquist 500 Hz)" in (out / "summary.md").read_text()
 
 

@@ -29,6 +29,7 @@ def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
     out, done = quick_validation
     payload = json.loads((out / "validation.json").read_text())
     assert not payload["unavailable"], payload["unavailable"]
+    assert set(payload["provenance"]["packages"]) >= {"exudyn", "mujoco", "rerun-sdk"}
     assert len(payload["runs"]) == 4 * 4 * 2
     assert {r["plant"] for r in payload["runs"]} == {"fe", "modal", "exudyn", "mujoco"}
     assert len(payload["agreement"]) == 3 * 16  # modal, exudyn, mujoco against fe
