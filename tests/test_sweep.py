@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -208,6 +209,79 @@ def _group_alive(group: int) -> bool:
     except ProcessLookupError:
         return False
     return True
+
+
+# Two points per plant configuration (schemes), so the worker's two threads run one plant's points together
+MIXED = """
+name = "mixed"
+[base]
+duration = 0.02
+[simulate]
+recordings = 0
+[simulate.grid]
+plant = ["mujoco", "exudyn", "fe"]
+eta = [0, 3, 6]
+scheme = ["rotating", "nonrotating"]
+"""
+
+
+@contextmanager
+def dask_cluster(folder: Path, threads: int, wait: float = 120.0):
+    """A real `dask scheduler` and one `dask worker --nthreads THREADS` on 127.0.0.1 (free ports, as
+    subprocesses; stopped on any outcome); yields the scheduler's address once the worker is there."""
+    from distributed import Client
+
+    file, log = folder / "scheduler.json", folder / "dask.log"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    dask = [sys.executable, "-m", "dask"]
+    processes = []
+    with open(log, "w") as output:
+        try:
+            processes.append(subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                               "--scheduler-file", str(file)], cwd=ROOT, env=env, stdout=output,
+                                              stderr=subprocess.STDOUT, start_new_session=True))
+            processes.append(subprocess.Popen([*dask, "worker", "--scheduler-file", str(file), "--nthreads", str(threads),
+                                               "--host", "127.0.0.1", "--no-dashboard"], cwd=ROOT, env=env, stdout=output,
+                                              stderr=subprocess.STDOUT, start_new_session=True))
+            deadline = time.monotonic() + wait
+            while not file.exists() and time.monotonic() < deadline:
+                assert all(p.poll() is None for p in processes), log.read_text()
+                time.sleep(0.1)
+            assert file.exists(), "no scheduler within the wait:\n" + log.read_text()
+            address = json.loads(file.read_text())["address"]
+            with Client(address, timeout=wait) as client:
+                client.wait_for_workers(1, timeout=max(1.0, deadline - time.monotonic()))
+                assert list(client.nthreads().values()) == [threads]
+            yield address
+        finally:
+            for process in processes:
+                if process.poll() is None:
+                    os.killpg(process.pid, signal.SIGTERM)
+            for process in processes:
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    os.killpg(process.pid, signal.SIGKILL)
+                    process.wait()
+
+
+@pytest.mark.crosssim
+def test_sweep_on_a_dask_cluster_with_a_two_thread_worker_gives_the_serial_rows(tmp_path):
+    """Two worker threads never share a simulator: the cluster's rows are the serial run's, bit for bit."""
+    from threadpoolctl import threadpool_limits
+
+    path, out = write(tmp_path, MIXED), tmp_path / "out"
+    with dask_cluster(tmp_path, threads=2) as address:
+        assert main(["sweep", str(path), "--scheduler", address, "--out", str(out)]) == 0
+    rows = {r["key"]: r for r in Dataset(out / "results").rows()}
+    spec = load_sweep(path)
+    with threadpool_limits(limits=1, user_api="blas"):  # as on the worker (dask sets OPENBLAS_NUM_THREADS=1)
+        serial = {p.key: simulate_point(p, spec.per_point_limit) for p in spec.points}
+    assert rows.keys() == serial.keys() and len(rows) == 18
+    for key, expected in serial.items():
+        assert expected["error"] is None and expected["stable"], expected
+        differ = {c: (rows[key][c], v) for c, v in expected.items() if c != "wall_s" and rows[key][c] != v}
+        assert not differ, f"{expected['plant']} eta {expected['eta']} {expected['scheme']}: (cluster, serial) {differ}"
 
 
 def test_monte_carlo_is_seeded_and_shared_across_the_grid(tmp_path):
