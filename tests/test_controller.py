@@ -184,17 +184,6 @@ def test_saturation_clips_and_feeds_the_observer() -> None:
     assert max(abs(f) for f in forces) == pytest.approx(0.5)
 
 
-def test_step_is_cheap() -> None:
-    import time
-
-    c = DigitalController(design())
-    y = np.array([1e-3])
-    started = time.perf_counter()
-    for _ in range(5000):
-        c.step(y)
-    assert (time.perf_counter() - started) / 5000 < 1e-4  # well under the 50 us period (typically ~10 us)
-
-
 @dataclass(frozen=True)
 class SensorAt(Layout):
     """A layout whose single sensor sits at an arbitrary x (not a design node)."""

@@ -57,12 +57,23 @@ VERIFY = [  # (scenario, stable?) incl. gain and EI mismatch, a delay, and schem
 
 
 def test_vectorised_stability_agrees_with_time_simulation():
-    simulated = [simulate_point(Point(Scenario(**{**s.key(), "duration": 0.002}), "simulate"), 60.0) for s, _ in VERIFY]
+    """The batched eigenvalue verdicts against an independent reference: the growth rate of the
+    vibration energy in a time simulation (the plant's recurrence; an impulse at the tip excites
+    every mode, fitted over the second half, where the least-damped mode leads: within 25 %,
+    measured 0-12 %). The time-simulation path reports the sampled loop's abscissa as the batch does."""
+    from harness.closed_loop.runner import run_closed_loop
+
     sampled = stability_rows([Point(s, "sampled") for s, _ in VERIFY])
     continuous = stability_rows([Point(s, "continuous") for s, _ in VERIFY if not s.delay_samples])
+    for (s, stable), exact in zip(VERIFY, sampled, strict=True):
+        assert exact["error"] is None and exact["stable"] is stable
+        run = run_closed_loop(replace(s, duration=1.0 if s.plant == "modal" else 0.4, initial="impulse:13"))
+        late = run.time > run.time[-1] / 2
+        growth = np.polyfit(run.time[late], 0.5 * np.log(run.vibration_energy[late]), 1)[0]
+        assert bool(growth < 0) is stable and growth == pytest.approx(exact["spectral_abscissa"], rel=0.25), (s, growth)
+    simulated = [simulate_point(Point(Scenario(**{**s.key(), "duration": 0.002}), "simulate"), 60.0) for s, _ in VERIFY]
     for (_, stable), sim, exact in zip(VERIFY, simulated, sampled, strict=True):
-        assert sim["error"] is None and exact["error"] is None
-        assert sim["stable"] is stable and exact["stable"] is stable
+        assert sim["error"] is None and sim["stable"] is stable
         assert exact["spectral_abscissa"] == pytest.approx(sim["spectral_abscissa"], rel=1e-6, abs=1e-9)
     for sim, cont in zip(simulated[:3], continuous, strict=True):  # vs the 20 kHz loop: within ~0.2 %
         assert cont["stable"] is sim["stable"]
