@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from harness.validation.golden import GOLDEN, compare
+from harness.validation.golden import GOLDEN, SPREAD, compare
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,11 +52,14 @@ def test_designed_schemes_stable_on_every_plant_with_damping(quick_validation):
             assert run["tip_rms_last"] < run["tip_rms_first"], run
 
 
+@pytest.mark.crosssim
 def test_golden_values(quick_validation):
+    """Every golden value within its measured-spread tolerance (tests/golden/README; test_golden.py
+    shows the tolerances catch a 1e-6 regression)."""
     out, _ = quick_validation
     payload = json.loads((out / "validation.json").read_text())
     golden = json.loads(GOLDEN.read_text())
-    moved = compare(golden, payload, cross_platform=bool(os.environ.get("GOLDEN_CROSS_PLATFORM")))
+    moved = compare(golden, payload, json.loads(SPREAD.read_text())["spread"])
     assert not moved, "golden values moved (regenerate with `make golden` if intended):\n" + "\n".join(moved)
 
 

@@ -1,33 +1,95 @@
 """`python -m harness golden`: rerun `validate --quick` and rewrite tests/golden/validate_quick.json
-after an intended change; review its diff before committing."""
+after an intended change; review its diff before committing. `--spread` measures the spread the
+tolerances are made of instead (tests/golden/spread.json, see tests/golden/README).
+
+Nothing is replaced until every run has finished: the new file is written next to the old one
+under a temporary name and renamed over it, so a Ctrl-C (exit 130) or a failure leaves it as it was."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
-from harness.validation.golden import GOLDEN, compare, golden_values
+from harness.validation.golden import GOLDEN, KERNELS, SPREAD, THREADS, compare, golden_values, measure_spread, spread_table
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plants", nargs="+", default=None, help="plants to include (default: validate's)")
+    parser.add_argument("--spread", action="store_true",
+                        help=f"measure the spread of every golden value over the OpenBLAS kernels ({', '.join(KERNELS)}) "
+                             f"and {' and '.join(map(str, THREADS))} BLAS threads; rewrite {SPREAD.name}")
 
 
 def run(args: argparse.Namespace) -> int:
+    return measure(args.plants) if args.spread else regenerate(args.plants)
+
+
+def regenerate(plants: list[str] | None) -> int:
     from harness.validation.run import DEFAULT_PLANTS, QUICK_DURATION, validation
 
     with tempfile.TemporaryDirectory() as tmp:
-        payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
+        payload, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)
+    if payload["interrupted"]:
+        print(f"python -m harness golden: interrupted; {GOLDEN} is unchanged", file=sys.stderr)
+        return 130
     if payload["unavailable"]:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
         return 1
     old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else None
-    GOLDEN.parent.mkdir(parents=True, exist_ok=True)
-    GOLDEN.write_text(json.dumps(golden_values(payload), indent=1) + "\n")
+    replace_file(GOLDEN, json.dumps(golden_values(payload), indent=1) + "\n")
     if old is not None:
-        moved = compare(old, payload)
+        moved = compare(old, payload, json.loads(SPREAD.read_text())["spread"] if SPREAD.exists() else {})
         print("\n".join(moved) if moved else "no golden value moved")
     print(f"wrote {GOLDEN}")
     return 0
+
+
+def measure(plants: list[str] | None) -> int:
+    """validate --quick in a fresh process per (kernel, threads): OpenBLAS reads both when it loads."""
+    from harness.output.provenance import provenance
+
+    environments = [(kernel, threads) for kernel in KERNELS for threads in THREADS]
+    samples = {}
+    if GOLDEN.exists() and not plants:  # the stored reference is one more sample: its values must lie inside the spread too
+        samples["the golden file"] = json.loads(GOLDEN.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        for number, (kernel, threads) in enumerate(environments, 1):
+            out = Path(tmp) / f"{kernel}-{threads}"
+            env = dict(os.environ, OPENBLAS_CORETYPE=kernel, OPENBLAS_NUM_THREADS=str(threads))
+            command = [sys.executable, "-m", "harness", "validate", "--quick", "--out", str(out)]
+            done = subprocess.run(command + (["--plants", *plants] if plants else []), env=env, capture_output=True, text=True)
+            if done.returncode != 0:
+                print(f"validate --quick failed with OPENBLAS_CORETYPE={kernel} OPENBLAS_NUM_THREADS={threads}:\n"
+                      + done.stderr[-2000:], file=sys.stderr)
+                return done.returncode if done.returncode == 130 else 1
+            samples[f"{kernel}, {threads} thread{'s' * (threads > 1)}"] = golden_values(json.loads((out / "validation.json").read_text()))
+            print(f"{number}/{len(environments)} OPENBLAS_CORETYPE={kernel} OPENBLAS_NUM_THREADS={threads} done", file=sys.stderr)
+    spread = measure_spread(samples)
+    replace_file(SPREAD, json.dumps({
+        "about": "largest difference of each golden value over the environments (python -m harness golden --spread); "
+                 "harness/validation/golden.py makes the tolerances of it",
+        "environments": [{"OPENBLAS_CORETYPE": k, "OPENBLAS_NUM_THREADS": t} for k, t in environments],
+        "provenance": provenance(),
+        "spread": spread,
+    }, indent=1) + "\n")
+    print(spread_table(spread))
+    print(f"wrote {SPREAD}")
+    return 0
+
+
+def replace_file(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path``, then rename it over ``path`` (atomic)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w") as file:
+            file.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        os.unlink(temporary)
+        raise

@@ -1,20 +1,39 @@
-"""Golden values of `validate --quick`: the regression suite's reference, and its regeneration.
+"""Golden values of `validate --quick`: the regression suite's reference, its tolerances and its regeneration.
 
 `python -m harness golden` (or `make golden`) reruns `validate --quick` and rewrites
-tests/golden/validate_quick.json after an intended change; review its diff before committing."""
+tests/golden/validate_quick.json after an intended change; review its diff before committing.
+`python -m harness golden --spread` reruns it under every OpenBLAS kernel this CPU runs and 1 and 2
+BLAS threads and rewrites tests/golden/spread.json, the measured spread the tolerances are made of
+(tests/golden/README says how, with the table).
+
+The tolerance rule, in one place (`tolerance`): a quantity of a plant may move by
+MARGIN x its measured relative spread (at least ROUND_OFF) times its golden value, plus the
+quantity's ABSOLUTE floor. Every quantity of the golden file needs a measured spread: a new one
+without fails the comparison until `golden --spread` has measured it.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 GOLDEN = Path(__file__).resolve().parents[2] / "tests" / "golden" / "validate_quick.json"
+SPREAD = GOLDEN.with_name("spread.json")
 RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable")
-# Relative tolerance per plant, justified by its determinism: the linear plants are exact
-# matrix products (round-off); Exudyn and MuJoCo are bitwise repeatable on one machine, and a
-# different CPU or library build moves Newton iterates and summation order (stated bound).
-RELATIVE = {"fe": 1e-9, "modal": 1e-9, "exudyn": 1e-6, "mujoco": 1e-6}
-CROSS_PLATFORM_RELATIVE = {"fe": 1e-7, "modal": 1e-7, "exudyn": 1e-3, "mujoco": 1e-3}
-# Absolute floors: values below these are round-off (e.g. residual energy with no control).
+
+# The distinct OpenBLAS kernels an x86-64 CPU with AVX-512 runs (numpy, scipy and slycot each
+# bundle a DYNAMIC_ARCH OpenBLAS; OPENBLAS_CORETYPE picks the kernel: Zen runs Haswell's, Core2
+# Prescott's, Cooperlake and SapphireRapids fall back to SkylakeX without AVX512-BF16) and thread counts.
+KERNELS = ("SkylakeX", "Haswell", "Sandybridge", "Nehalem", "Prescott")
+THREADS = (1, 2)
+# The measured spread comes from one machine's five kernels; another CPU or a simulator build for
+# it moves summation order further, so a tolerance is ten times the largest spread seen.
+MARGIN = 10.0
+# No relative tolerance below ~450 eps, so a quantity that no kernel moved still has room for the
+# round-off of the few hundred operations behind it.
+ROUND_OFF = 1e-13
+# Absolute floors: values below these are round-off (e.g. residual energy with no control); the
+# relative spread of a value is measured against max(|value|, floor).
 ABSOLUTE = {"tip_rms_first": 1e-13, "tip_rms_last": 1e-13, "peak_force": 1e-9, "controlled_energy_last": 1e-20,
             "residual_energy_last": 1e-22, "lambda": 1e-12}
 
@@ -22,41 +41,96 @@ ABSOLUTE = {"tip_rms_first": 1e-13, "tip_rms_last": 1e-13, "peak_force": 1e-9, "
 def golden_values(payload: dict) -> dict:
     runs = {f"{r['plant']}/{r['scheme']}/zeta{r['damping']:g}": {k: r[k] for k in RUN_KEYS} for r in payload["runs"]}
     return {
-        "about": "key scalars of `python -m harness validate --quick`; regenerate with `python -m harness golden`",
-        "relative_tolerance": RELATIVE,
-        "cross_platform_relative_tolerance": CROSS_PLATFORM_RELATIVE,
-        "absolute_tolerance": ABSOLUTE,
+        "about": "key scalars of `python -m harness validate --quick`; regenerate with `python -m harness golden`, "
+                 "tolerances from spread.json (see README)",
         "lambda": payload["frequencies"],
         "runs": runs,
     }
 
 
-def compare(golden: dict, payload: dict, *, cross_platform: bool = False) -> list[str]:
-    """Readable differences between golden values and a new validate --quick payload."""
-    now = golden_values(payload)
-    relative = golden["cross_platform_relative_tolerance" if cross_platform else "relative_tolerance"]
-    absolute = golden["absolute_tolerance"]
+def quantities(values: dict) -> dict[str, tuple[str, str, float | bool]]:
+    """Every golden scalar as {name: (plant, quantity, value)}, e.g. "fe lambda_1" and
+    "fe/rotating/zeta0 tip_rms_first"; whatever keys the runs carry."""
+    flat = {}
+    for plant, lams in values["lambda"].items():
+        for k, lam in enumerate(lams):
+            flat[f"{plant} lambda_{k + 1}"] = (plant, "lambda", lam)
+    for label, run in values["runs"].items():
+        for key, value in run.items():
+            flat[f"{label} {key}"] = (label.split("/")[0], key, value)
+    return flat
+
+
+def measure_spread(samples: dict[str, dict]) -> dict:
+    """{plant: {quantity: {"relative", "absolute", "largest_in", "flips"}}}: the largest difference of
+    each quantity between the golden values ``samples`` ({environment: values}) and the first,
+    relative to max(|value|, ABSOLUTE floor) and absolute, the environment it was seen in, and how
+    many booleans differ."""
+    (_, first), *others = samples.items()
+    reference, others = quantities(first), [(label, quantities(values)) for label, values in others]
+    spread: dict = {}
+    for name, (plant, quantity, value) in reference.items():
+        entry = spread.setdefault(plant, {}).setdefault(quantity, {"relative": 0.0, "absolute": 0.0, "largest_in": None,
+                                                                   "flips": 0})
+        for label, sample in others:
+            if name not in sample:
+                raise ValueError(f"{name}: not in the run of {label}")
+            other = sample[name][2]
+            if isinstance(value, bool):
+                entry["flips"] += other != value
+                continue
+            moved = abs(other - value)
+            relative = moved / max(abs(value), ABSOLUTE.get(quantity, 0.0))
+            entry["absolute"] = max(entry["absolute"], moved)
+            if relative > entry["relative"]:
+                entry["relative"], entry["largest_in"] = relative, label
+    return spread
+
+
+def tolerance(spread: dict, plant: str, quantity: str) -> tuple[float, float] | None:
+    """(relative, absolute) allowed move of ``quantity`` of ``plant``; None when not measured."""
+    measured = spread.get(plant, {}).get(quantity)
+    if measured is None:
+        return None
+    return MARGIN * max(measured["relative"], ROUND_OFF), ABSOLUTE.get(quantity, 0.0)
+
+
+def compare(golden: dict, payload: dict, spread: dict) -> list[str]:
+    """Readable differences between golden values and a new validate --quick payload, each
+    quantity within its `tolerance` from ``spread`` (the "spread" of tests/golden/spread.json)."""
+    old, now = quantities(golden), quantities(golden_values(payload))
     moved = []
-
-    def check(label: str, plant: str, key: str, old, new) -> None:
-        if isinstance(old, bool) or isinstance(new, bool):
-            if old != new:
-                moved.append(f"{label} {key}: golden {old}, now {new}")
-            return
-        limit = relative[plant] * abs(old) + absolute[key]
-        if not abs(new - old) <= limit:
-            moved.append(f"{label} {key}: golden {old:.9e}, now {new:.9e} (moved {new - old:+.2e}, allowed {limit:.1e})")
-
-    for plant, lams in golden["lambda"].items():
-        if plant not in now["lambda"]:
-            moved.append(f"{plant}: no frequencies now (plant unavailable?)")
+    for name, (plant, quantity, value) in old.items():
+        if name not in now:
+            moved.append(f"{name}: not computed now (plant unavailable, or fewer modes or runs)")
             continue
-        for k, (old, new) in enumerate(zip(lams, now["lambda"][plant])):
-            check(f"{plant} lambda_{k + 1}", plant, "lambda", old, new)
-    for label, values in golden["runs"].items():
-        if label not in now["runs"]:
-            moved.append(f"{label}: not run now")
+        new = now[name][2]
+        if isinstance(value, bool) or isinstance(new, bool):
+            if new != value:
+                moved.append(f"{name}: golden {value}, now {new}")
             continue
-        for key, old in values.items():
-            check(label, label.split("/")[0], key, old, now["runs"][label][key])
+        allowed = tolerance(spread, plant, quantity)
+        if allowed is None:
+            moved.append(f"{name}: no measured spread for {plant} {quantity} (run `python -m harness golden --spread`)")
+            continue
+        limit = allowed[0] * abs(value) + allowed[1]
+        if not (math.isfinite(new) and abs(new - value) <= limit):
+            moved.append(f"{name}: golden {value:.9e}, now {new:.9e} (moved {new - value:+.2e}, allowed {limit:.1e})")
+    moved += [f"{name}: computed now but not in the golden file (regenerate it)" for name in now.keys() - old.keys()]
     return moved
+
+
+def spread_table(spread: dict) -> str:
+    """The measured spread and the tolerance it gives, as a markdown table (for tests/golden/README)."""
+    lines = ["| plant | quantity | relative spread | largest in | absolute spread | relative tolerance | absolute floor |",
+             "|---|---|---|---|---|---|---|"]
+    for plant, entries in spread.items():
+        for quantity, measured in entries.items():
+            if measured["largest_in"] is None and measured["absolute"] == 0.0:  # a boolean, or nothing moved
+                kind = f"{measured['flips']} flips" if quantity == "stable" else "none"
+                lines.append(f"| {plant} | {quantity} | {kind} | | | {'equal' if quantity == 'stable' else ''} | |")
+                continue
+            relative, absolute = tolerance(spread, plant, quantity)
+            lines.append(f"| {plant} | {quantity} | {measured['relative']:.1e} | {measured['largest_in']} | "
+                         f"{measured['absolute']:.1e} | {relative:.1e} | {absolute:.0e} |")
+    return "\n".join(lines)
