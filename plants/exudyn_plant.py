@@ -10,14 +10,30 @@ positions and slope vectors and the mass matrix M is constant, so rotating the f
 linear terms: M (q'' + 2 Omega J q' - Omega^2 q) + f_el(q) = f, J the 90-degree rotation of
 every 2-vector. The static solve of that model is the centrifugally stretched equilibrium; it is
 mapped to the inertial frame (theta = 0) with rigid-rotation velocities Omega J q. Its complex
-eigenvalues are the plant's modes, and calibrate the Kelvin-Voigt damping (bendingDamping =
-beta EI, axialDamping = beta EA) on mode 1.
+eigenvalues are the plant's modes.
+
+Material damping (plants.damping), from the rotating-frame tangent model (M, K) and the cable's
+material stiffness K_m (its damping matrix at unit Kelvin-Voigt factor): ``kelvin-voigt`` is the
+cable's own bendingDamping = beta EI, axialDamping = beta EA; ``modal`` and ``mass`` are a damping
+matrix D on the motion relative to the rotating frame, applied in every physics step as the
+generalised force -R D R^T (q' - Omega J q) of a generic object (R = R(theta) on every 2-vector;
+a Python force and Jacobian, evaluated at each Newton iteration with the other forces).
 
 Stepping: one SolveSteps call per control period continues the integration, state and
 generalized-alpha history included; the actuator force is a named symbolic value read by a C++
-load function. SolveSteps refreshes the Jacobian per call, which costs about what it saves in
-Newton iterations (2 per step instead of 5.7): 1.45x one uninterrupted SolveDynamic at 25 us,
-against 1.56x for a pre-step hand-over to a worker thread running one SolveDynamic.
+load function. When the held force changes, the start-of-step acceleration is made consistent
+with it (a zero-order hold jumps there): otherwise generalized-alpha carries the old force's
+acceleration into the new period, an O(h) lag that raises the undamped loop's growth by 37 %.
+SolveSteps refreshes the Jacobian per call, which costs about what it saves in Newton iterations
+(2 per step instead of 5.7): 1.45x one uninterrupted SolveDynamic at 25 us, against 1.56x for a
+pre-step hand-over to a worker thread running one SolveDynamic.
+
+Linearisation (the protocol's), about the stretched steady state in the rotating frame, on the
+free ANCF co-ordinates: as physics, Exudyn's ComputeLinearizedSystem (M, D, K) of the rotating
+model with the same damping; as integrated, generalized-alpha's own step on that model with the
+solver's parameters (state [q; v; a]), over the substeps with the force held. The inertial plant
+follows that map to 1e-4 of a period's change in position (its rotating-frame form differs from
+the inertial integration at O(h^2)).
 """
 
 from __future__ import annotations
@@ -31,6 +47,7 @@ os.environ.setdefault("EXUDYN_NO_USER_SETTINGS", "1")  # a user's ~/.exudyn/conf
 
 import exudyn as exu
 import numpy as np
+from scipy import linalg
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.itemInterface import (
     LoadForceVector,
@@ -49,8 +66,10 @@ from exudyn.itemInterface import (
     ObjectRigidBody2D,
 )
 
-from plants import hermite
+from plants import hermite, protocol
 from plants.beam import Beam, InputError, Spin
+from plants.damping import damping_matrix, proportional_factor
+from plants.linearisation import GeneralizedAlpha, generalized_alpha_period, mode_damping, second_order
 from plants.protocol import (
     Impulse,
     InitialCondition,
@@ -67,7 +86,9 @@ from plants.protocol import (
 NAME = "exudyn"
 DEFAULT_ELEMENTS = 12  # ANCF cable elements
 DEFAULT_PHYSICS_STEP = 25e-6  # s; mode-4 period error ~ -(omega h)^2/12 = -0.24 % at eta = 3
-SPECTRAL_RADIUS = 0.9  # generalized-alpha; 1.0 blows up with index-3 joints on the spinning hub
+# generalized-alpha: 1.0 blows up with index-3 joints on the spinning hub; 0.9 damps mode 6 by
+# -0.08 1/s, twenty times the undamped loop's growth; 0.99 leaves -4e-5 1/s (linearisation).
+SPECTRAL_RADIUS = 0.99
 CLAMP = (0, 1, 3)  # root node coordinates fixed in the rotating frame: x, y, y' (the stretch x' stays free)
 esym = exu.symbolic
 exu.config.printToConsole = False  # Exudyn's solver banners; failures still raise or return False
@@ -149,13 +170,15 @@ def _skew(n: int) -> np.ndarray:
     return np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
 
 
-def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float) -> tuple[exu.SystemContainer, exu.MainSystem]:
+def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float,
+                    damping: np.ndarray | None = None) -> tuple[exu.SystemContainer, exu.MainSystem]:
     """Beam clamped in the frame rotating at constant omega (centrifugal and Coriolis terms exact),
-    with a transverse tip force; the container owns the system, so keep both."""
+    with a transverse tip force and a damping matrix on the relative motion; the container owns
+    the system, so keep both."""
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
     nodes, _ = _add_beam(mbs, beam, elements, beta)
-    if omega > 0.0:
+    if omega > 0.0 or damping is not None:
         mass = _mass_matrix(beam, elements)
         n = mass.shape[0]
         mbs.AddObject(
@@ -164,7 +187,7 @@ def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_fo
                 massMatrix=np.zeros((n, n)),
                 stiffnessMatrix=-(omega**2) * mass,
                 forceVector=omega**2 * mass @ _reference(beam, elements),  # node coordinates are displacements
-                dampingMatrix=2.0 * omega * mass @ _skew(n),
+                dampingMatrix=2.0 * omega * mass @ _skew(n) + (0.0 if damping is None else damping),
             )
         )
     ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
@@ -196,10 +219,11 @@ def _static_state(beam: Beam, omega: float, elements: int, tip_force: float) -> 
 
 
 @functools.lru_cache(maxsize=32)
-def _eigen(beam: Beam, omega: float, elements: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Complex eigenvalues (one per oscillating pair, Im > 0, ascending |s|) and the fraction of each
-    mode's kinetic energy that is axial, linearised about the stretched state (read-only)."""
-    _sc, mbs = _rotating_model(beam, omega, elements, beta, 0.0)
+def _eigen(beam: Beam, omega: float, elements: int) -> tuple[np.ndarray, np.ndarray]:
+    """Complex eigenvalues of the undamped beam (one per oscillating pair, Im > 0, ascending |s|)
+    and the fraction of each mode's kinetic energy that is axial, linearised about the stretched
+    state (read-only)."""
+    _sc, mbs = _rotating_model(beam, omega, elements, 0.0, 0.0)
     settings = _settings()
     if omega > 0.0:
         _solve_static(mbs, settings)
@@ -207,7 +231,7 @@ def _eigen(beam: Beam, omega: float, elements: int, beta: float) -> tuple[np.nda
     # mis-sizes the complex problem in 1.13.6); eigenvectors come back as N^T x (1 + s)
     values, vectors = mbs.ComputeODE2Eigenvalues(settings, computeComplexEigenvalues=True, useAbsoluteValues=False)
     values, vectors = np.asarray(values), np.asarray(vectors)
-    keep = values.imag > 1e-3 * np.abs(values)  # one of each pair; (numerically) overdamped modes dropped
+    keep = values.imag > 1e-3 * np.abs(values)  # one of each pair
     order = np.argsort(np.abs(values[keep]))
     values, vectors = values[keep][order], vectors[:, keep][:, order]
     # kinetic energy in the x (axial) and y (transverse) components; M = M^ (x) I2 does not couple them
@@ -223,61 +247,128 @@ def _eigen(beam: Beam, omega: float, elements: int, beta: float) -> tuple[np.nda
     return values, axial
 
 
-def _damping_ratios(values: np.ndarray) -> np.ndarray:
-    return -values.real / np.abs(values)
+def _free(elements: int) -> np.ndarray:
+    """ANCF co-ordinates left free by the clamp (rotating frame)."""
+    return np.setdiff1d(np.arange(4 * (elements + 1)), CLAMP)
+
+
+def _linearised(mbs: exu.MainSystem, omega: float, elements: int) -> list[np.ndarray]:
+    """Exudyn's (M, K, D) of a rotating-frame model about its stretched state, free co-ordinates."""
+    settings = _settings()
+    if omega > 0.0:
+        _solve_static(mbs, settings)
+    free = _free(elements)
+    return [np.asarray(a)[np.ix_(free, free)] for a in mbs.ComputeLinearizedSystem(settings)]
 
 
 @functools.lru_cache(maxsize=32)
-def _kelvin_voigt(beam: Beam, omega: float, elements: int, zeta: float) -> float:
-    """Kelvin-Voigt factor beta [s] (bendingDamping = beta EI, axialDamping = beta EA) giving the
-    first in-plane mode the modal damping ratio zeta at spin omega (secant iteration on
-    Exudyn's complex eigenvalues; zeta is nearly proportional to beta)."""
+def _tangent(beam: Beam, omega: float, elements: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, K, K_m) of the undamped rotating-frame model: the cable's material stiffness K_m is its
+    damping matrix at unit Kelvin-Voigt factor (strain rates only; the Coriolis part removed)."""
+    M, K, coriolis = _linearised(_rotating_model(beam, omega, elements, 0.0, 0.0)[1], omega, elements)
+    unit = _linearised(_rotating_model(beam, omega, elements, 1.0, 0.0)[1], omega, elements)[2]
+    return M, K, unit - coriolis
+
+
+@functools.lru_cache(maxsize=32)
+def _law(beam: Beam, omega: float, elements: int, model: str, zeta: float) -> tuple[float, np.ndarray | None]:
+    """The damping law in Exudyn's terms: the cables' Kelvin-Voigt factor beta [s], or the damping
+    matrix on all ANCF co-ordinates of the rotating frame (read-only), applied as generalised forces."""
     if zeta == 0.0:
-        return 0.0
-
-    def first_mode_zeta(beta: float) -> float:
-        values, axial = _eigen(beam, omega, elements, beta)
-        return float(_damping_ratios(values[axial < 0.5])[0])
-
-    omega_1 = abs(_eigen(beam, omega, elements, 0.0)[0][0])
-    b0, b1 = zeta / omega_1, 2.0 * zeta / omega_1  # 2 zeta / omega_1 is exact for a non-rotating beam
-    f0, f1 = first_mode_zeta(b0) - zeta, first_mode_zeta(b1) - zeta
-    for _ in range(30):
-        if abs(f1) < 1e-7 * zeta:
-            return b1
-        b0, b1, f0 = b1, b1 - f1 * (b1 - b0) / (f1 - f0), f1
-        f1 = first_mode_zeta(b1) - zeta
-    raise RuntimeError(f"exudyn damping calibration did not converge (zeta_1 error {f1:.3g})")
+        return 0.0, None
+    M, K, K_m = _tangent(beam, omega, elements)
+    if model == "kelvin-voigt":
+        return proportional_factor(model, zeta, M, K, K_m), None
+    free = _free(elements)
+    D = np.zeros((4 * (elements + 1),) * 2)
+    D[np.ix_(free, free)] = damping_matrix(model, zeta, M, K)
+    D.setflags(write=False)
+    return 0.0, D
 
 
 def kelvin_voigt_beta(spec: PlantSpec, *, elements: int = DEFAULT_ELEMENTS) -> float:
-    """The plant's Kelvin-Voigt damping factor beta [s] for spec.damping_ratio on mode 1."""
-    return _kelvin_voigt(spec.beam, spec.spin.omega, elements, spec.damping_ratio)
+    """The cables' Kelvin-Voigt factor beta [s] (0 unless the spec's law is kelvin-voigt)."""
+    return _law(spec.beam, spec.spin.omega, elements, spec.damping_model, spec.damping_ratio)[0]
 
 
-def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS) -> dict:
+@functools.lru_cache(maxsize=16)
+def _linear(spec: PlantSpec, elements: int, physics_step: float, substeps: int) -> tuple[protocol.Linearisation, np.ndarray]:
+    """The protocol's linearisation (see the module docstring) and generalized-alpha's one-step map."""
+    beam, omega = spec.beam, spec.spin.omega
+    beta, D = _law(beam, omega, elements, spec.damping_model, spec.damping_ratio)
+    M, K, damping = _linearised(_rotating_model(beam, omega, elements, beta, 0.0, D)[1], omega, elements)
+    free = _free(elements)
+    b = np.stack([_transverse_load_vector(beam, elements, x)[free] for x in spec.layout.actuator_x], -1)
+    c = np.stack([_transverse_load_vector(beam, elements, x)[free] for x in spec.layout.sensor_x])
+    A, B, C_physics = second_order(M, damping, K, b, c)
+    alpha = GeneralizedAlpha.from_spectral_radius(SPECTRAL_RADIUS)
+    Phi, Gamma, step = generalized_alpha_period(M, damping, K, b, physics_step, substeps, alpha)
+    C = np.hstack([c, np.zeros((c.shape[0], 2 * c.shape[1]))])
+    return protocol.Linearisation(Phi=Phi, Gamma=Gamma, C=C, A=A, B=B, C_physics=C_physics), step
+
+
+def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS, physics_step: float | None = None) -> dict:
     """In-plane modes from Exudyn's eigen solver, linearised about the stretched state at
     spec.spin.omega in the rotating frame (Coriolis and -Omega^2 M included, complex modes).
     Bending and axial modes are told apart by their shapes, not by index.
 
-    Frequencies are undamped; "zeta" holds each bending mode's ratio under the plant's
-    Kelvin-Voigt damping (1.0 where a mode no longer oscillates)."""
+    Frequencies are undamped; "zeta" holds each bending mode's damping ratio under the spec's law
+    (1.0 where a mode no longer oscillates), "zeta_integrated", "integrator_decay_rate" [1/s] and
+    "integrator_frequency_error" the same mode in generalized-alpha's step at the physics step."""
     if not (isinstance(count, int) and count >= 1):
         raise InputError(f"count must be an integer >= 1, got {count!r}")
     beam = spec.beam
     _require_inplane(beam)
-    values, axial = _eigen(beam, spec.spin.omega, elements, 0.0)
+    values, axial = _eigen(beam, spec.spin.omega, elements)
     omega_n = values[axial < 0.5][:count].imag
-    zeta = np.zeros_like(omega_n)
-    beta = kelvin_voigt_beta(spec, elements=elements)
-    if beta > 0.0:
-        damped, damped_axial = _eigen(beam, spec.spin.omega, elements, beta)
-        damped = damped[damped_axial < 0.5]
-        for k, w in enumerate(omega_n):  # stiffness-proportional damping keeps |s| = omega_n
-            nearest = damped[np.argmin(np.abs(np.abs(damped) - w))]
-            zeta[k] = _damping_ratios(nearest) if abs(abs(nearest) / w - 1.0) < 0.01 else 1.0
+    h = DEFAULT_PHYSICS_STEP if physics_step is None else float(physics_step)
+    lin, step = _linear(spec, elements, h, substeps_per_period(NAME, spec.control_period, h))
     scale = beam.frequency_scale
-    return mode_table(omega_n / scale, values[axial >= 0.5][:count].imag / scale, scale, zeta)
+    damping = mode_damping(omega_n, linalg.eigvals(lin.A), linalg.eigvals(step), h)
+    return mode_table(omega_n / scale, values[axial >= 0.5][:count].imag / scale, scale, **damping)
+
+
+class _RelativeDamping:
+    """Generalised forces of a damping matrix D (ANCF co-ordinates, rotating frame) on the motion
+    relative to the rotating frame, in the inertial co-ordinates of the plant:
+    f = -R D R^T w, w = q' - Omega J (q_ref + q), theta and Omega the hub's prescribed motion.
+    R D R^T = D0 + cos(2 theta) Dc + sin(2 theta) Ds per 2x2 block (the isotropic part I, J and the
+    P = diag(1, -1), Q = [[0, 1], [1, 0]] parts, which turn at twice the angle), precomputed."""
+
+    def __init__(self, D: np.ndarray, q_ref: np.ndarray, spin: Spin) -> None:
+        m = D.shape[0] // 2
+        blocks = D.reshape(m, 2, m, 2)
+        a, b, c, d = blocks[:, 0, :, 0], blocks[:, 0, :, 1], blocks[:, 1, :, 0], blocks[:, 1, :, 1]
+        iso, turn, p, q = (a + d) / 2, (c - b) / 2, (a - d) / 2, (b + c) / 2
+
+        def assemble(xx, xy, yx, yy) -> np.ndarray:
+            return np.stack([np.stack([xx, xy], -1), np.stack([yx, yy], -1)], 1).reshape(2 * m, 2 * m)
+
+        self.parts = np.stack([assemble(iso, -turn, turn, iso), assemble(p, q, q, -p), assemble(-q, p, p, q)])
+        self.J = _skew(2 * m)
+        self.parts_J = self.parts @ self.J
+        self.q_ref, self.spin = q_ref, spin
+
+    def _turn(self, t: float) -> tuple[np.ndarray, float]:
+        """(1, cos 2 theta, sin 2 theta) and Omega at time t."""
+        theta = 2 * self.spin.angle(t)
+        return np.array([1.0, math.cos(theta), math.sin(theta)]), self.spin.rate(t)
+
+    def force(self, mbs, t, itemNumber, q, q_t) -> np.ndarray:
+        weights, rate = self._turn(t)
+        w = np.asarray(q_t) - rate * (self.J @ (self.q_ref + np.asarray(q)))
+        return -(weights @ (self.parts @ w))
+
+    def jacobian(self, mbs, t, itemNumber, q, q_t, fODE2, fODE2_t) -> np.ndarray:
+        """d(LHS)/dq fODE2 + d(LHS)/dq' fODE2_t of the left-hand side -f."""
+        weights, rate = self._turn(t)
+        return np.tensordot(weights, fODE2_t * self.parts - fODE2 * rate * self.parts_J, 1)
+
+
+def _rotate(v: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Every (x, y) pair of v turned by the angle with cosine c and sine s."""
+    pairs = v.reshape(-1, 2)
+    return np.stack([c * pairs[:, 0] - s * pairs[:, 1], s * pairs[:, 0] + c * pairs[:, 1]], -1).ravel()
 
 
 def _ramp_fraction(spin: Spin, t: esym.Real) -> esym.Real:
@@ -319,8 +410,8 @@ def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
 
 class ExudynPlant:
     """The beam as ANCF cable elements on a hub with prescribed rotation, integrated by Exudyn
-    (generalized-alpha, spectral radius 0.9) at ``physics_step``; ``beta`` is its Kelvin-Voigt
-    damping factor [s]. See the module docstring."""
+    (generalized-alpha, SPECTRAL_RADIUS) at ``physics_step``; ``beta`` is the cables' Kelvin-Voigt
+    factor [s] (kelvin-voigt law). See the module docstring."""
 
     name = NAME
 
@@ -336,7 +427,7 @@ class ExudynPlant:
         for x in (*spec.layout.actuator_x, *spec.layout.sensor_x):
             if not 0.0 <= x <= beam.length:
                 raise InputError(f"actuator/sensor position {x:g} m is outside the beam [0, {beam.length:g}] m")
-        self.beta = kelvin_voigt_beta(spec, elements=elements)
+        self.beta, self._damping = _law(beam, spec.spin.omega, elements, spec.damping_model, spec.damping_ratio)
         self._x = _node_x(beam, elements)
         self._q_ref = _reference(beam, elements)
         self._sensor_map = hermite.interpolation_matrices(self._x, spec.layout.sensor_x)[0]
@@ -344,9 +435,15 @@ class ExudynPlant:
         self._settings = _settings()
         self._settings.timeIntegration.numberOfSteps = self._substeps
         self._settings.timeIntegration.endTime = spec.control_period  # fixes the step size
+        free = _free(elements)
+        mass = _mass_matrix(beam, elements)[np.ix_(free, free)]
+        loads = np.stack([_transverse_load_vector(beam, elements, x)[free] for x in spec.layout.actuator_x], -1)
+        self._force_acceleration = np.zeros((self._q_ref.size, loads.shape[1]))  # rotating frame, per newton
+        self._force_acceleration[free] = linalg.solve(mass, loads, assume_a="pos")
         self._build()
         self._solver: exu.MainSolverImplicitSecondOrder | None = None
         self._steps = 0
+        self._held = np.zeros(loads.shape[1])
 
     def _build(self) -> None:
         spec, beam = self.spec, self.spec.beam
@@ -355,6 +452,12 @@ class ExudynPlant:
         hub = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[0.0, 0.0, 0.0]))
         hub_body = mbs.AddObject(ObjectRigidBody2D(nodeNumber=hub, mass=beam.rho_A * beam.length, inertia=beam.rho_A * beam.length**3 / 3))
         nodes, cables = _add_beam(mbs, beam, self.elements, self.beta)
+        if self._damping is not None:
+            relative = _RelativeDamping(self._damping, self._q_ref, spec.spin)
+            zero = np.zeros_like(self._damping)
+            mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=zero, stiffnessMatrix=zero, dampingMatrix=zero,
+                                            forceVector=np.zeros(len(zero)), forceUserFunction=relative.force,
+                                            jacobianUserFunction=relative.jacobian))
         ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
         for c in (0, 1):  # hub centre fixed
             centre = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=c))
@@ -446,6 +549,7 @@ class ExudynPlant:
         sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
         for force in self._forces:
             force.SetValue(0.0)
+        self._held[:] = 0.0
         self._steps = 0
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._run(lambda: self._solver.InitializeSolver(self._mbs, self._settings), 0.0)
@@ -463,6 +567,7 @@ class ExudynPlant:
             raise PlantDiverged(NAME, time, "non-finite actuator force")
         for variable, value in zip(self._forces, values, strict=True):
             variable.SetValue(value)
+        self._hold(np.array(values))
         # SolveSteps continues the integration (state and generalized-alpha history) over
         # [startTime, endTime]; the solver's own time is startTime + index * step, so both are set.
         it = self._solver.it  # a copy: modify, then assign back
@@ -510,9 +615,24 @@ class ExudynPlant:
         w_map, slope_map = self._field_maps
         return NodalField(w=w_map @ value, slope=slope_map @ value, w_rate=w_map @ rate, slope_rate=slope_map @ rate)
 
-    def linearise(self) -> None:
-        """No linear model yet: the runner falls back to the simulated energy."""
-        return None
+    def _hold(self, values: np.ndarray) -> None:
+        """The force jumps to ``values`` now: so does the acceleration, M^-1 b dF in the rotating
+        frame turned to the inertial one (the zero-order hold, which generalized-alpha's stored
+        start-of-step acceleration would otherwise smear over the next step)."""
+        change = values - self._held
+        self._held = values
+        if not change.any():
+            return
+        sd = self._mbs.systemData
+        theta = sd.GetODE2Coordinates()[self._hub + 2]
+        acceleration = sd.GetODE2Coordinates_tt()
+        acceleration[self._beam] += _rotate(self._force_acceleration @ change, math.cos(theta), math.sin(theta))
+        sd.SetODE2Coordinates_tt(acceleration, exu.ConfigurationType.Current)
+
+    def linearise(self) -> protocol.Linearisation:
+        """About the spinning steady state, rotating frame (see the module docstring): state
+        [q; v; a] of the free ANCF co-ordinates as integrated, [q'; q] as physics."""
+        return _linear(self.spec, self.elements, self.physics_step, self._substeps)[0]
 
     def close(self) -> None:
         self._solver = None

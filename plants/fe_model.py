@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from plants import hermite
+from plants import damping, hermite
 from plants.beam import DESIGN_ELEMENTS, Beam, InputError
+from plants.damping import DEFAULT_DAMPING_MODEL
 
 # 4-point Gauss-Legendre on [0, 1]: exact to degree 7 (P(x) N' N' is degree 6).
 _GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(4)
@@ -215,19 +216,10 @@ def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.
     np.add.at(target, (rows[:, :, None], cols[:, None, :]), blocks)
 
 
-def damping_matrix(fe: FEModel, *, zeta: float = 0.0, mass_coeff: float = 0.0, stiffness_coeff: float = 0.0) -> np.ndarray:
-    """Material damping D_e (eq. 13): modal ratio zeta in every planar mode of (K, M), plus
-    Rayleigh alpha M + beta K."""
-    named = (("damping ratio", zeta), ("mass-proportional damping", mass_coeff), ("stiffness-proportional damping", stiffness_coeff))
-    for name, value in named:
-        if not (np.isfinite(value) and value >= 0):
-            raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
-    D = mass_coeff * fe.M + stiffness_coeff * fe.K
-    if zeta > 0:
-        lam, phi = linalg.eigh(fe.K, fe.M)
-        Mphi = fe.M @ phi
-        D = D + Mphi @ np.diag(2 * zeta * np.sqrt(np.maximum(lam, 0.0))) @ Mphi.T
-    return D
+def damping_matrix(fe: FEModel, *, zeta: float = 0.0, model: str = DEFAULT_DAMPING_MODEL) -> np.ndarray:
+    """Material damping D_e (eq. 13): the named law of plants.damping with ratio zeta on the planar
+    model (K, M), Kelvin-Voigt on the elastic stiffness K_l (the centrifugal part is not strain)."""
+    return damping.damping_matrix(model, zeta, fe.M, fe.K, fe.K_elastic)
 
 
 def bending_fraction(fe: FEModel, shapes: np.ndarray) -> np.ndarray:

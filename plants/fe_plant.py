@@ -18,6 +18,7 @@ from plants import hermite
 from plants.beam import DESIGN_ELEMENTS, Layout
 from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
 from plants.linear import LinearPlant
+from plants.linearisation import mode_damping
 from plants.modal import ModalModel, modal_model
 from plants.protocol import Impulse, InitialCondition, PlantSpec, TipLoad, check_finite, mode_table
 
@@ -61,7 +62,7 @@ class FEPlant(LinearPlant):
         beam, spin = spec.beam, spec.spin
         self.fe = fe = assemble(beam, spin.omega, elements, axial=True)
         n = fe.size
-        self.D_e = damping_matrix(fe, zeta=spec.damping_ratio)
+        self.D_e = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
         W, S = _fe_field_rows(fe, spec.layout.field_x)
         Z = np.zeros_like(W)
         field = np.block([[Z, W], [Z, S], [W, Z], [S, Z]])
@@ -157,7 +158,7 @@ class ModalPlant(LinearPlant):
 
     def __init__(self, spec: PlantSpec, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> None:
         fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
-        D = damping_matrix(fe, zeta=spec.damping_ratio)
+        D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
         self.model: ModalModel = modal_model(
             fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x, damping=D
         )
@@ -178,14 +179,25 @@ class ModalPlant(LinearPlant):
         super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)
 
 
-def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMENTS) -> dict:
-    """Frequencies of the full-order FE plant (complex modes: Coriolis included)."""
-    lam, axial = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=True, count=count)
-    return mode_table(lam, axial, spec.beam.frequency_scale)
+def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMENTS, axial: bool = True) -> dict:
+    """Frequencies of the full-order FE plant (complex modes: Coriolis included) and each bending
+    mode's damping ratio under the spec's damping law, from the damped state matrix; exact ZOH,
+    so the integrator adds nothing. ``axial`` False: the inextensible model."""
+    lam, axial_lam = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=axial, count=count)
+    fe = assemble(spec.beam, spec.spin.omega, elements, axial=axial)
+    D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
+    return _exact_modes(spec, lam, axial_lam, linalg.eigvals(state_matrix(fe.M, fe.G + D, fe.K)))
 
 
 def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> dict:
-    """Frequencies of the m-mode modal plant (its kept modes only)."""
+    """Frequencies and damping ratios of the m-mode modal plant (its kept modes only)."""
     fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
-    model = modal_model(fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x)
-    return mode_table(model.omega[:count] / spec.beam.frequency_scale, np.zeros(0), spec.beam.frequency_scale)
+    D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
+    model = modal_model(fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x, damping=D)
+    undamped = modal_model(fe, modes, inputs_x=spec.layout.actuator_x, outputs_x=spec.layout.sensor_x)
+    return _exact_modes(spec, undamped.omega[:count] / spec.beam.frequency_scale, np.zeros(0), linalg.eigvals(model.A))
+
+
+def _exact_modes(spec: PlantSpec, lam: np.ndarray, axial: np.ndarray, poles: np.ndarray) -> dict:
+    scale = spec.beam.frequency_scale
+    return mode_table(lam, axial, scale, **mode_damping(lam * scale, poles))

@@ -86,7 +86,7 @@ class LinearPlant:
 
     def linearise(self) -> Linearisation:
         """Exact: the plant is its own linear model, stepped by its exact ZOH."""
-        return Linearisation(Phi=self.Phi, Gamma=self.Gamma, C=self.C, A=self.A, B=self.B)
+        return Linearisation(Phi=self.Phi, Gamma=self.Gamma, C=self.C, A=self.A, B=self.B, exact=True)
 
     def close(self) -> None:
         pass

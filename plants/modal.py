@@ -139,7 +139,8 @@ def _complex_reduction(fe: FEModel, modes: int, D: np.ndarray, b: np.ndarray, c:
     values, left, right = values[order], left[:, order], right[:, order]
     bending = bending_fraction(fe, right[n:]) > 0.5
     if bending.sum() < modes:
-        raise InputError(f"the FE model has only {bending.sum()} oscillatory bending modes, asked for {modes}")
+        raise InputError(f"only {bending.sum()} bending modes of the FE model oscillate under this damping, asked for {modes} "
+                         "(a lighter or other damping law, or the fe plant)")
     values, left, right = values[bending][:modes], left[:, bending][:, :modes], right[:, bending][:, :modes]
 
     factors = np.array([_align(fe, right[n:, k]) for k in range(modes)])

@@ -22,15 +22,22 @@ hub-frame transverse axis (y in-plane, z flapwise: perpendicular to the undeform
 rotating frame), one framepos sensor per sensor position relative to the hub site; its
 transverse component is the deflection.
 
-Material damping: Kelvin-Voigt joint damping c_j = beta k_j with beta matched to
-spec.damping_ratio on mode 1 (at spin, where the centrifugal stiffness is undamped). Being
-stiffness-proportional it grows about as omega_k: 2 / 12.6 / 36 / 72 % on modes 1-4 at eta = 3,
-modes >= 5 overdamped. Without material damping there is none at all (no numerical damping
-either: Euler is symplectic).
+Material damping (plants.damping, built from the chain's own prescribed-hub linearisation: joint
+mass matrix M, tangent stiffness K, joint springs diag(k) as the material stiffness), relative
+to the hub, so it acts in every physics step on the motion relative to the rotating frame:
+``kelvin-voigt`` as joint damping c_j = beta k_j (implicit in Euler); ``modal`` and ``mass`` as a
+full damping matrix D = sum_i d_i v_i v_i^T, one fixed tendon per eigenvector v_i of D with
+coefficients v_i and damping d_i (explicit in Euler; the default step keeps the damped bound).
+Without material damping there is none at all (no numerical damping either: symplectic Euler).
+
+Linearisation (the protocol's): as integrated, MuJoCo's own one-step Jacobian (mjd_transitionFD)
+composed over the substeps with the force held; as physics, the continuous prescribed-hub model
+M q'' + (C + D) q' + K q = J^T F from central differences of MuJoCo's inverse dynamics.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -38,8 +45,10 @@ import mujoco
 import numpy as np
 from scipy import linalg
 
-from plants import hermite
+from plants import hermite, protocol
 from plants.beam import InputError, require_positive
+from plants.damping import damping_matrix
+from plants.linearisation import hold, mode_damping, second_order
 from plants.protocol import (
     Impulse,
     InitialCondition,
@@ -89,6 +98,7 @@ _BAD_STATE = [
 # joint angle deflects the beam along +that axis; the spin is about z either way.
 TRANSVERSE = {"inplane": (1, "0 0 1"), "flapwise": (2, "0 -1 0")}
 _FD_EPS = 1e-6  # rad, rad/s: central differences of MuJoCo's forces
+_STEP_EPS = 1e-7  # mjd_transitionFD's perturbation of the one-step map (centred)
 _NEWTON_TOL = 1e-12  # relative joint-angle update that ends the static solve
 
 
@@ -133,8 +143,9 @@ class Chain:
         return rows
 
 
-def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
-    """MJCF of hub + chain generated from the beam data; beam joint damping is set afterwards."""
+def _mjcf(spec: PlantSpec, chain: Chain, integrator: str, tendons: tuple[np.ndarray, np.ndarray] | None = None) -> str:
+    """MJCF of hub + chain generated from the beam data; beam joint damping is set afterwards.
+    ``tendons`` = (coefficients (N, n_t), dampings (n_t,)): fixed tendons realising a damping matrix."""
     lay, rho_A = spec.layout, spec.beam.rho_A
     direction, hinge = TRANSVERSE[spec.beam.plane]
     gear = " ".join("1" if i == direction else "0" for i in range(6))
@@ -164,6 +175,15 @@ def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
         f'<framepos name="y{i}" objtype="site" objname="sen{i}" reftype="site" refname="hubref"/>'
         for i in range(len(lay.sensor_x))
     )
+    damping = ""
+    if tendons is not None:
+        coefs, values = tendons
+        damping = "<tendon>" + "".join(
+            f'<fixed name="damping{i}" damping="{float(d)!r}">'
+            + "".join(f'<joint joint="j{j}" coef="{float(c)!r}"/>' for j, c in enumerate(coefs[:, i]))
+            + "</fixed>"
+            for i, d in enumerate(values)
+        ) + "</tendon>"
     # The hub motor's gear is C_HUB so that ctrl ~ Omega stays below MuJoCo's 1e10 "bad ctrl" limit.
     return f"""<mujoco model="rotating_beam">
   <compiler angle="radian"/>
@@ -177,7 +197,7 @@ def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
       <site name="hubref"/>{sites.get(-1, "")}
       {bodies}
     </body>
-  </worldbody>
+  </worldbody>{damping}
   <actuator><motor name="spin" joint="hub" gear="{C_HUB!r}" ctrllimited="false"/>{actuators}</actuator>
   <sensor>{sensors}</sensor>
 </mujoco>"""
@@ -236,22 +256,13 @@ def undamped_modes(lin: Linearisation) -> tuple[np.ndarray, np.ndarray]:
     return np.sqrt(np.maximum(lam, 0.0)), phi
 
 
-def modal_damping(lin: Linearisation) -> np.ndarray:
-    """zeta_k = phi_k^T C phi_k / (2 omega_k), the modal (diagonal) damping ratios, ascending."""
-    omega, phi = undamped_modes(lin)
-    return np.einsum("ik,ij,jk->k", phi, lin.C, phi) / (2 * omega)
-
-
-def kelvin_voigt_beta(lin: Linearisation, stiffness: np.ndarray, zeta: float) -> float:
-    """beta of c_j = beta k_j giving ratio zeta on mode 1: only the joint springs are damped,
-    not the centrifugal stiffness, hence phi^T diag(k) phi rather than omega^2."""
-    omega, phi = undamped_modes(lin)
-    return 2 * zeta * omega[0] / float(phi[:, 0] @ (stiffness * phi[:, 0]))
-
-
-def default_physics_step(control_period: float, omega_max: float, integrator: str) -> float:
-    """Largest step dividing the control period with omega_max h <= STEP_MARGIN * bound."""
-    n = max(1, math.ceil(control_period * omega_max / (STEP_MARGIN * STABILITY_BOUND[integrator])))
+def default_physics_step(control_period: float, omega_max: float, integrator: str, zeta_max: float = 0.0) -> float:
+    """Largest step dividing the control period with omega_max h <= STEP_MARGIN * bound; explicit
+    damping of ratio zeta_max on the top mode lowers Euler's bound to 2 (sqrt(1 + zeta^2) - zeta)."""
+    bound = STABILITY_BOUND[integrator]
+    if integrator == "Euler":
+        bound *= math.sqrt(1 + zeta_max**2) - zeta_max
+    n = max(1, math.ceil(control_period * omega_max / (STEP_MARGIN * bound)))
     return control_period / n
 
 
@@ -261,8 +272,9 @@ class ChainModel:
 
     chain: Chain
     model: mujoco.MjModel
-    linearisation: Linearisation  # joint damping included in C
-    beta: float  # Kelvin-Voigt coefficient [s]
+    linearisation: Linearisation  # material damping included in C
+    damping: np.ndarray  # D of the spec's damping law in the beam joints [N m s]
+    explicit_ratio: float  # modal ratio of the explicitly integrated (tendon) damping on the top mode
 
 
 def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = DEFAULT_INTEGRATOR) -> ChainModel:
@@ -271,14 +283,22 @@ def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = D
     chain = Chain.rfe(spec, segments)
     model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator))
     lin = linearise(model, spec.spin.omega)
-    beta = kelvin_voigt_beta(lin, chain.stiffness, spec.damping_ratio) if spec.damping_ratio > 0 else 0.0
-    model.dof_damping[1:] = beta * chain.stiffness
-    if beta == 0.0:
+    D = damping_matrix(spec.damping_model, spec.damping_ratio, lin.M, lin.K, np.diag(chain.stiffness))
+    explicit = 0.0
+    if spec.damping_model == "kelvin-voigt":
+        model.dof_damping[1:] = np.diag(D)  # diagonal: beta k_j
+    elif D.any():
+        values, vectors = linalg.eigh(D)
+        keep = values > 1e-12 * values.max()
+        model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator, (vectors[:, keep], values[keep])))
+        omega, phi = undamped_modes(lin)
+        explicit = float(phi[:, -1] @ D @ phi[:, -1] / (2 * omega[-1]))
+    if not model.dof_damping[1:].any():
         # Only the hub is damped then, and C_HUB h / J_HUB ~ 1e-3 is stable explicitly: skipping
         # Euler's implicit-damping factorisation of M + h D saves 20 % (N = 24) to 33 % (N = 48).
         model.opt.disableflags |= _EULERDAMP
-    damped = Linearisation(lin.M, lin.C + np.diag(model.dof_damping[1:]), lin.K, lin.hub_inertia)
-    return ChainModel(chain, model, damped, beta)
+    damped = Linearisation(lin.M, lin.C + D, lin.K, lin.hub_inertia)
+    return ChainModel(chain, model, damped, D, explicit)
 
 
 class MuJoCoPlant:
@@ -300,10 +320,10 @@ class MuJoCoPlant:
         self.chain = built.chain
         self.model = built.model
         self.linearisation = built.linearisation
-        self.beta = built.beta
+        self.damping = built.damping
         if physics_step is None:
             physics_step = default_physics_step(
-                spec.control_period, float(undamped_modes(self.linearisation)[0][-1]), integrator
+                spec.control_period, float(undamped_modes(self.linearisation)[0][-1]), integrator, built.explicit_ratio
             )
         self.physics_step = require_positive("physics step", physics_step)
         self.substeps = substeps_per_period(self.name, spec.control_period, self.physics_step)
@@ -385,9 +405,32 @@ class MuJoCoPlant:
             slope_rate=np.where(inside, phi_rate[body], 0.0),
         )
 
-    def linearise(self) -> None:
-        """No linear model yet: the runner falls back to the simulated energy."""
-        return None
+    def linearise(self) -> protocol.Linearisation:
+        """About the spinning steady state: as integrated (MuJoCo's one-step Jacobian, composed
+        over the substeps with the force held; state [beam qpos; hub and beam qvel], the hub
+        angle left out: nothing depends on it) and as physics (prescribed hub, state [q'; q])."""
+        return self._linear[0]
+
+    @functools.cached_property
+    def _linear(self) -> tuple[protocol.Linearisation, np.ndarray]:
+        """The protocol's linearisation and the full one-physics-step map (computed once, on a
+        MjData of its own: the plant's is never touched)."""
+        m, nv = self.model, self.model.nv
+        data = mujoco.MjData(m)
+        _set_relative_state(data, np.zeros(nv - 1), np.zeros(nv - 1), self.spec.spin.omega)
+        data.ctrl[0] = self.spec.spin.omega  # the hub command at constant spin
+        mujoco.mj_forward(m, data)
+        step, inputs = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, m.nu))
+        mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
+        Phi, Gamma = hold(step, inputs[:, 1:], self.substeps)
+        keep = np.arange(1, 2 * nv)  # drop the hub angle
+        lay = self.spec.layout
+        sensors = np.stack([self._transverse_row(x, data) for x in lay.sensor_x])
+        actuators = np.stack([self._transverse_row(x, data) for x in lay.actuator_x], -1)
+        lin = self.linearisation
+        A, B, C_physics = second_order(lin.M, lin.C, lin.K, actuators, sensors)
+        C = np.hstack([sensors, np.zeros((len(lay.sensor_x), nv))])
+        return protocol.Linearisation(Phi=Phi[np.ix_(keep, keep)], Gamma=Gamma[keep], C=C, A=A, B=B, C_physics=C_physics), step
 
     def close(self) -> None:
         self.model = None
@@ -412,12 +455,13 @@ class MuJoCoPlant:
                 raise PlantDiverged(self.name, self.time, mujoco.mju_warningText(w, info).strip())
         check_finite(self.name, self.time, y, self.spec.divergence_bound)
 
-    def _transverse_row(self, x: float) -> np.ndarray:
-        """d w(x) / d q_beam at self.data's kinematics: MuJoCo's point Jacobian on the transverse hub axis."""
+    def _transverse_row(self, x: float, data: mujoco.MjData | None = None) -> np.ndarray:
+        """d w(x) / d q_beam at the kinematics of ``data`` (default the plant's): MuJoCo's point
+        Jacobian on the transverse hub axis."""
         j, offset = self.chain.locate(x)
         if j < 0:
             return np.zeros(self.model.nv - 1)
-        d = self.data
+        d = self.data if data is None else data
         body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"b{j}")
         point = d.xpos[body] + d.xmat[body].reshape(3, 3)[:, 0] * offset
         jacp = np.empty((3, self.model.nv))
@@ -462,13 +506,16 @@ class MuJoCoPlant:
         return linalg.solve(self.linearisation.M, self._transverse_row(x) * impulse, assume_a="pos")
 
 
-def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS) -> dict:
+def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS, **plant_options) -> dict:
     """Bending frequencies of the chain from MuJoCo's prescribed-hub linearisation at
     spec.spin.omega: lambda = omega_k / sqrt(EI/(rho A L^4)), ascending; inextensible, so no
-    axial modes. "zeta" holds the modal ratios of the joint damping (zeros without damping)."""
+    axial modes. "zeta": each mode's damping ratio in the continuous physics (the spec's damping
+    law); "zeta_integrated", "integrator_decay_rate" [1/s] and "integrator_frequency_error": the
+    same mode in MuJoCo's one-step map at the plant's physics step."""
     if not (isinstance(count, (int, np.integer)) and 1 <= count <= segments):
         raise InputError(f"count must be an integer in 1..{segments} (the chain's modes), got {count!r}")
-    lin = build(spec, segments).linearisation
-    omega = undamped_modes(lin)[0][:count]
+    plant = MuJoCoPlant(spec, segments=segments, **plant_options)
+    omega = undamped_modes(plant.linearisation)[0][:count]
+    damping = mode_damping(omega, linalg.eigvals(plant.linearise().A), linalg.eigvals(plant._linear[1]), plant.physics_step)
     scale = spec.beam.frequency_scale
-    return mode_table(omega / scale, np.zeros(0), scale, modal_damping(lin)[:count])
+    return mode_table(omega / scale, np.zeros(0), scale, **damping)

@@ -8,8 +8,9 @@ Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` hol
 transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
 ``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
 at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
-``linearise()`` returns the plant's own linear model about its spinning steady state (or None
-for a plant that has none), from which the harness takes its stability verdict.
+``linearise()`` returns the plant's own linear model about its spinning steady state, as it
+integrates and as continuous physics (:class:`Linearisation`), from which the harness takes its
+stability verdict.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
+from plants.damping import DEFAULT_DAMPING_MODEL, check_damping_model
 
 DEFAULT_CONTROL_PERIOD = 5e-5  # 20 kHz: Nyquist above every controlled mode at eta = 3
 DEFAULT_TIP_LOAD = 10.0  # N; static tip load released at t = 0 (the paper's kind of start)
@@ -44,7 +46,8 @@ class PlantSpec:
     beam: Beam = field(default_factory=Beam)
     spin: Spin = field(default_factory=lambda: Spin(DEFAULT_ETA * Beam().frequency_scale))
     control_period: float = DEFAULT_CONTROL_PERIOD
-    damping_ratio: float = 0.0  # material damping; modal ratio (FE), matched on mode 1 elsewhere
+    damping_ratio: float = 0.0  # material damping ratio: in every mode, or on mode 1 (see damping_model)
+    damping_model: str = DEFAULT_DAMPING_MODEL  # plants.damping.DAMPING_MODELS
     layout: Layout = field(default_factory=Layout)
     divergence_bound: float = DIVERGENCE_BOUND
 
@@ -53,6 +56,7 @@ class PlantSpec:
             raise InputError(f"control period must be a finite number > 0 s, got {self.control_period!r}")
         if not (math.isfinite(self.damping_ratio) and 0 <= self.damping_ratio < 1):
             raise InputError(f"damping ratio must be in [0, 1), got {self.damping_ratio!r}")
+        check_damping_model(self.damping_model)
 
 
 @dataclass(frozen=True)
@@ -100,25 +104,35 @@ class Linearisation:
     """A plant about its spinning steady state, in the plant's own state co-ordinates x.
 
     As integrated, over one control period with the force held: x_{k+1} = Phi x_k + Gamma F_k,
-    y_k = C x_k. Where the plant has it, the continuous physics x' = A x + B F as well (its exact
-    zero-order hold is what an ideal integrator would give)."""
+    y_k = C x_k. Where the plant has it, the continuous physics x' = A x + B F, y = C_physics x
+    as well (its exact zero-order hold is what an ideal integrator would give; C_physics None: the
+    same C). ``exact``: Phi, Gamma are that hold (a plant without an integrator)."""
 
     Phi: np.ndarray
     Gamma: np.ndarray
     C: np.ndarray
     A: np.ndarray | None = None
     B: np.ndarray | None = None
+    C_physics: np.ndarray | None = None
+    exact: bool = False
+
+    @property
+    def output_physics(self) -> np.ndarray:
+        return self.C if self.C_physics is None else self.C_physics
 
 
-def mode_table(lam: np.ndarray, axial_lam: np.ndarray, scale: float, zeta: np.ndarray | None = None) -> dict:
+def mode_table(lam: np.ndarray, axial_lam: np.ndarray, scale: float, zeta: np.ndarray | None = None, **per_mode) -> dict:
     """The one format of every plant's modes(): bending lambda ascending, axial lambda apart,
-    omega [rad/s], f [Hz] and (where the plant knows it) the modal damping ratio of each bending mode."""
+    omega [rad/s], f [Hz], (where the plant knows it) the damping ratio of each bending mode and
+    further per-mode values (e.g. what the integrator adds)."""
     lam = np.asarray(lam, float)
     omega = lam * scale
     table = {"lambda": lam.tolist(), "axial_lambda": np.asarray(axial_lam, float).tolist(),
              "omega_rad_s": omega.tolist(), "hz": (omega / (2 * math.pi)).tolist()}
     if zeta is not None:
         table["zeta"] = np.asarray(zeta, float).tolist()
+    for key, values in per_mode.items():
+        table[key] = [None if not np.isfinite(v) else float(v) for v in np.asarray(values, float)]
     return table
 
 
@@ -134,7 +148,7 @@ class Plant(Protocol):
 
     def nodal_field(self) -> NodalField: ...
 
-    def linearise(self) -> Linearisation | None: ...
+    def linearise(self) -> Linearisation: ...
 
     def close(self) -> None: ...
 
