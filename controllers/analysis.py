@@ -13,11 +13,8 @@ its internal model never leaves zero, so its loop is the plant alone.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Protocol
 
-import control as ct
 import numpy as np
 from scipy import linalg
 
@@ -29,6 +26,7 @@ from plants.modal import ModalModel
 from plants.protocol import DEFAULT_CONTROL_PERIOD, PlantSpec
 
 GAIN_SCHEMES = ("rotating", "nonrotating", "published")
+STABILITY_MARGIN = 1e-8  # 1/s: a loop is stable with abscissa below it (log|z|/T is exact to ~1e-11 here)
 
 
 class LinearSystem(Protocol):
@@ -224,68 +222,3 @@ def gains_report(
         "residual_poles_sampled": pairs(residual_poles(plant.model, design.controlled, sampled)),
         "notes": design.notes,
     }
-
-
-@dataclass(frozen=True)
-class Margins:
-    """Robustness of a sampled loop broken at the actuator (L = -H P, closed loop 1 + L):
-    gain margin [dB] at the phase crossover (-180 deg), phase margin [deg] at the gain crossover
-    (|L| = 1), their frequencies [rad/s] (NaN where there is none) and the stability margin
-    min |1 + L|."""
-
-    gain_margin_db: float
-    phase_margin_deg: float
-    phase_crossover_rad_s: float
-    gain_crossover_rad_s: float
-    stability_margin: float
-
-
-def _response(A: np.ndarray, B: np.ndarray, C: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """SISO C (zI - A)^-1 B at each z, through A's eigenvectors (O(n) per frequency)."""
-    if A.size == 0:
-        return np.zeros(len(z), complex)
-    values, vectors = linalg.eig(A)
-    left = C @ vectors
-    right = linalg.solve(vectors, B)
-    return (left[0] * right[:, 0]) @ (1.0 / (z[None, :] - values[:, None]))
-
-
-def loop_frequencies(matrices: list[np.ndarray], period: float, points: int = 2000, per_pole: int = 40) -> np.ndarray:
-    """Frequencies [rad/s] below Nyquist: a log grid plus points packed around every lightly
-    damped pole of the given transition matrices, so that sharp resonances are resolved."""
-    nyquist = np.pi / period
-    angles = np.concatenate([np.abs(np.angle(linalg.eigvals(m))) for m in matrices if m.size]) / period
-    resonant = angles[(angles > 0) & (angles < nyquist)]
-    lowest = resonant.min() if resonant.size else nyquist * 1e-4
-    grid = [np.geomspace(lowest / 100, nyquist * (1 - 1e-9), points)]
-    offsets = np.geomspace(1e-9, 0.05, per_pole)
-    for w in resonant:
-        grid.append(w * (1 + np.concatenate([-offsets, offsets])))
-    omega = np.unique(np.concatenate(grid))
-    return omega[(omega > 0) & (omega < nyquist)]
-
-
-def loop_response(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController,
-                  omega: np.ndarray) -> np.ndarray:
-    """Loop transfer L(e^{j omega T}) broken at the actuator: L = -H(z) P(z) with P = C (zI - Phi)^-1 Gamma
-    the plant and H the digital controller from measurement to applied force."""
-    if Gamma.shape[1] != 1 or C.shape[0] != 1:
-        raise InputError(f"loop margins need one actuator and one sensor, got {Gamma.shape[1]} and {C.shape[0]}")
-    z = np.exp(1j * np.asarray(omega) * controller.control_period)
-    if is_null(controller):
-        return np.zeros(len(z), complex)
-    plant = _response(Phi, Gamma, C, z)
-    return -_response(*controller_state_space(controller), z) * plant
-
-
-def loop_margins(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray,
-                 controller: DigitalController) -> tuple[Margins, np.ndarray, np.ndarray]:
-    """Margins of the loop broken at the actuator (python-control's stability_margins on the exact
-    frequency response), with the frequencies and L used."""
-    matrices = [Phi] if is_null(controller) else [Phi, controller_state_space(controller)[0]]
-    omega = loop_frequencies(matrices, controller.control_period)
-    L = loop_response(Phi, Gamma, C, controller, omega)
-    if not np.any(L):
-        return Margins(math.inf, math.inf, math.nan, math.nan, 1.0), omega, L
-    gm, pm, sm, wpc, wgc, _ = ct.stability_margins((np.abs(L), np.degrees(np.unwrap(np.angle(L))), omega))
-    return Margins(float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf, float(pm), float(wpc), float(wgc), float(sm)), omega, L
