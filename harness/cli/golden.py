@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
     from harness.validation.run import DEFAULT_PLANTS, QUICK_DURATION, validation
 
     with tempfile.TemporaryDirectory() as tmp:
-        payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
+        payload, _, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
     if payload["unavailable"]:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
         return 1

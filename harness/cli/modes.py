@@ -7,11 +7,22 @@ import json
 
 import numpy as np
 
-from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, is_default_beam, spin_from_args
+from harness.cli.options import (
+    add_beam_arguments,
+    add_damping_model_argument,
+    beam_from_args,
+    check_elements,
+    is_default_beam,
+    spin_from_args,
+)
 from plants.beam import InputError
 from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
 
 PLANTS = ("fe", "exudyn", "mujoco")
+PAPER_DAMPING = 0.02  # "2 % modal damping in all modes"
+# per-mode values from the plant's own linearisation: damping ratio in the physics and as
+# integrated, and what the integrator adds (decay rate [1/s], relative frequency error)
+PER_MODE = ("zeta", "zeta_integrated", "integrator_decay_rate", "integrator_frequency_error")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--segments", type=int, default=24, help="rigid segments of the mujoco chain (default 24)")
     parser.add_argument("--axial", action=argparse.BooleanOptionalAction, default=True, help="keep the axial DOFs (FE only; default on)")
     parser.add_argument("--count", type=int, default=10, help="bending modes to list (default 10)")
+    parser.add_argument("--damping", type=float, default=PAPER_DAMPING,
+                        help=f"material damping ratio for the zeta column (default {PAPER_DAMPING:g})")
+    add_damping_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -31,21 +45,16 @@ def frequencies(args: argparse.Namespace) -> dict:
         raise InputError(f"--plant must be one of {', '.join(PLANTS)}, got {args.plant!r}")
     if args.count < 1:
         raise InputError(f"--count must be an integer >= 1, got {args.count}")
-    if args.plant == "fe":
-        from plants.fe_model import natural_frequencies
+    from plants.protocol import PlantSpec
+    from plants.registry import plant_modes
 
-        bending, axial = natural_frequencies(beam, spin.omega, elements=args.elements, axial=args.axial, count=args.count)
-        axial_flag = args.axial
-        elements = args.elements
-    else:
-        from plants.protocol import PlantSpec
-        from plants.registry import plant_modes
-
-        options = {"elements": args.elements} if args.plant == "exudyn" else {"segments": args.segments}
-        result = plant_modes(args.plant, PlantSpec(beam=beam, spin=spin), args.count, **options)
-        bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
-        axial_flag = args.plant == "exudyn"
-        elements = args.elements if args.plant == "exudyn" else args.segments
+    spec = PlantSpec(beam=beam, spin=spin, damping_ratio=args.damping, damping_model=args.damping_model)
+    options = {"fe": {"elements": args.elements, "axial": args.axial}, "exudyn": {"elements": args.elements},
+               "mujoco": {"segments": args.segments}}[args.plant]
+    result = plant_modes(args.plant, spec, args.count, **options)
+    bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
+    axial_flag = args.axial if args.plant == "fe" else args.plant == "exudyn"
+    elements = args.segments if args.plant == "mujoco" else args.elements
     scale = beam.frequency_scale
     omega = bending * scale
     return {
@@ -59,7 +68,9 @@ def frequencies(args: argparse.Namespace) -> dict:
         "elements": elements,  # FE and Exudyn elements, MuJoCo segments
         "plane": beam.plane,
         "axial": axial_flag,
-    }
+        "damping": args.damping,
+        "damping_model": args.damping_model,
+    } | {key: result[key] for key in PER_MODE}
 
 
 def _flapwise_reference(beam, eta: float, elements: int, count: int) -> np.ndarray:
@@ -89,14 +100,16 @@ def run(args: argparse.Namespace) -> int:
         paper = ("Table 1, eta = 3", TABLE1_ETA3)
     rotating_paper = paper is not None and paper[1] is TABLE1_ETA3 and beam.plane == "inplane"
     flapwise = _flapwise_reference(beam, result["eta"], args.elements, len(result["lambda"])) if rotating_paper else None
-    header = f"{'mode':>4} {'lambda':>11} {'omega [rad/s]':>14} {'f [Hz]':>11}"
+    header = f"{'mode':>4} {'lambda':>11} {'omega [rad/s]':>14} {'f [Hz]':>11} {'zeta':>8} {'integrator [1/s]':>17}"
     if paper:
         header += f" {paper[0]:>17} {'difference':>11}"
     if flapwise is not None:
         header += f" {'flapwise, same eta':>19}"
     print(header)
     for k, (lam, om, hz) in enumerate(zip(result["lambda"], result["omega_rad_s"], result["hz"])):
-        line = f"{k + 1:>4} {lam:>11.4f} {om:>14.2f} {hz:>11.2f}"
+        decay = result["integrator_decay_rate"][k]
+        line = (f"{k + 1:>4} {lam:>11.4f} {om:>14.2f} {hz:>11.2f} {result['zeta'][k]:>8.4f} "
+                f"{'n/a' if decay is None else f'{decay:+.2e}':>17}")
         if paper and k < len(paper[1]):
             line += f" {paper[1][k]:>17.4f} {lam - paper[1][k]:>+11.4f}"
         if flapwise is not None:
@@ -104,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     if result["axial_lambda"]:
         print("axial modes (not counted): " + ", ".join(f"{a:.2f}" for a in result["axial_lambda"][:3]))
+    print(f"zeta: each mode's damping ratio in the plant's own linearisation, {result['damping_model']} law at "
+          f"{result['damping']:g}; integrator: the decay rate its time stepping adds (negative: numerical damping)")
     if rotating_paper:
         print(
             "note: the paper's rotating column matches flapwise stiffening without spin softening for modes 3-10;\n"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, PLANES, Beam, InputError, Spin, spin_from
+from plants.damping import DAMPING_MODELS, DEFAULT_DAMPING_MODEL
 
 # Beam field -> help; the defaults are the Beam dataclass's own (the paper's beam).
 BEAM_OPTIONS = {
@@ -29,6 +30,12 @@ def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int = DESIG
     for name, text in BEAM_OPTIONS.items():
         value = getattr(default, name)
         group.add_argument(f"--{name.replace('_', '-')}", type=float, default=value, help=f"{text} (default {value:g})")
+
+
+def add_damping_model_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--damping-model", default=DEFAULT_DAMPING_MODEL,
+                        help=f"material damping law, the same on every plant: {' | '.join(DAMPING_MODELS)} "
+                             f"(default {DEFAULT_DAMPING_MODEL}: the ratio in every mode, as in the paper)")
 
 
 def beam_from_args(args: argparse.Namespace) -> Beam:

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from harness.cli.options import add_damping_model_argument
 from harness.closed_loop.scenario import SCHEMES, Scenario
 from plants.protocol import DEFAULT_TIP_LOAD
 from plants.registry import PLANTS
@@ -16,6 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default=d.plant, help=f"{' | '.join(PLANTS)} (default {d.plant})")
     parser.add_argument("--scheme", default=d.scheme, help=f"{' | '.join(SCHEMES)} (default {d.scheme})")
     parser.add_argument("--damping", type=float, default=d.damping, help=f"plant material damping ratio (default {d.damping:g})")
+    add_damping_model_argument(parser)
     parser.add_argument("--duration", type=float, default=d.duration, help=f"simulated seconds (default {d.duration:g})")
     parser.add_argument("--initial", default=d.initial,
                         help=f"tip-load[:FORCE_N] | mode:K | impulse:NODE (default {d.initial}, {DEFAULT_TIP_LOAD:g} N)")
@@ -38,7 +40,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
     if not args.control_rate > 0:
         raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate!r}")
-    return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, duration=args.duration, initial=args.initial,
+    return Scenario(plant=args.plant, scheme=args.scheme, damping=args.damping, damping_model=args.damping_model,
+                    duration=args.duration, initial=args.initial,
                     eta=args.eta, spin_up=args.spin_up, control_period=1.0 / args.control_rate,
                     physics_step=args.physics_step, delay_samples=args.delay,
                     saturation=args.saturation)
@@ -65,6 +68,12 @@ def run(args: argparse.Namespace) -> int:
               f"tip RMS {summary['tip_rms_first'] * 1e3:.4f} mm -> {summary['tip_rms_last'] * 1e3:.4f} mm, "
               f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}{diverged}; "
               f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
+        growth = ("not resolved by this run" if summary["growth_rate"] is None
+                  else f"{summary['growth_rate']:+.3g} +- {summary['growth_resolution']:.2g} 1/s")
+        print(f"spectral abscissa {summary['spectral_abscissa']:+.6g} 1/s as integrated, {summary['physics_abscissa']:+.6g} 1/s "
+              f"physics; simulated residual-energy growth {growth}"
+              + ("; THE INTEGRATOR DECIDES THE VERDICT" if summary["integrator_decides"] else "")
+              + ("; the simulation DISAGREES with the linear verdict" if summary["verdicts_disagree"] else ""))
         print(f"recording: {rrd}  (open with: rerun {rrd})")
     if result.interrupted:
         print("interrupted: the recording and summary hold what ran", file=sys.stderr)

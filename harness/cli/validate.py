@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from harness.cli.options import add_damping_model_argument
 from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, validation
 from plants.registry import PLANTS
 
@@ -17,21 +18,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="logs/validate", help="output folder (default logs/validate)")
     parser.add_argument("--plants", nargs="+", default=list(DEFAULT_PLANTS), help=f"plants to run (default {' '.join(DEFAULT_PLANTS)})")
     parser.add_argument("--strict", action="store_true", help="exit 1 if any agreement check fails")
+    add_damping_model_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import output_dir, write_json
     from harness.validation.report import agreement_table, write_report
     from plants.beam import InputError
+    from plants.damping import check_damping_model
 
     unknown = [p for p in args.plants if p not in PLANTS]
     if unknown:
         raise InputError(f"--plants takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
     out = output_dir(args.out)
     duration = QUICK_DURATION if args.quick else DURATION
-    payload, results = validation(args.plants, duration, out, progress=sys.stderr)
+    payload, results, loops = validation(args.plants, duration, out, progress=sys.stderr,
+                                         damping_model=check_damping_model(args.damping_model))
     write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results)
+    report = write_report(out, payload, results, loops)
     print(agreement_table(payload["agreement"]))
     for name, reason in payload["unavailable"].items():
         print(f"{name}: {reason}")

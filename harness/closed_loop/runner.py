@@ -6,6 +6,7 @@ reset/step. A divergence (PlantDiverged) ends the run early; what ran is kept an
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -13,16 +14,14 @@ import numpy as np
 
 from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
-from controllers.analysis import energy_parameters, sampled_abscissa, transition_poles
+from controllers.analysis import STABILITY_MARGIN, energy_parameters, sampled_abscissa, transition_poles
+from harness.closed_loop.growth import Growth, envelope_growth
 from harness.closed_loop.projection import ModalProjector
 from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, Spin
+from plants.linearisation import physics_period
 from plants.protocol import Plant, PlantDiverged
 from plants.registry import make_plant
-
-
-STABILITY_MARGIN = 1e-8  # 1/s: log|z|/T of the sampled loop is exact to ~1e-11 here
-ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy, first to last 10 %
 
 
 @dataclass
@@ -42,7 +41,9 @@ class RunResult:
     diverged: PlantDiverged | None = None
     interrupted: bool = False
     physics_step: float = 0.0
-    spectral_abscissa: float | None = None  # of the sampled closed loop, linear plants only [1/s]
+    spectral_abscissa: float | None = None  # of the sampled closed loop on the plant's linearisation as integrated [1/s]
+    physics_abscissa: float | None = None  # the same loop on the plant's continuous physics (exact ZOH) [1/s]
+    growth: Growth | None = None  # of the simulated residual-mode energy (the time-domain cross-check)
 
     @property
     def steps(self) -> int:
@@ -52,11 +53,7 @@ class RunResult:
         tenth = max(1, len(self.tip) // 10)
         rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:tenth], self.tip[-tenth:]))
         finished = self.diverged is None and not self.interrupted
-        if self.spectral_abscissa is not None:
-            stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
-        else:  # nonlinear plants: the vibration energy must not grow over the run
-            energy = self.vibration_energy
-            stable = finished and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
+        stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
         s = self.scenario
         return {
             "plant": s.plant,
@@ -64,8 +61,15 @@ class RunResult:
             "damping": s.damping,
             "initial": s.initial,
             "eta": s.eta,
+            "damping_model": s.damping_model,
             "stable": bool(stable),
+            "linear": s.saturation is None,  # saturated: the verdict holds only where the limit is inactive
             "spectral_abscissa": self.spectral_abscissa,
+            "physics_abscissa": self.physics_abscissa,
+            "integrator_decides": bool((self.spectral_abscissa <= STABILITY_MARGIN) != (self.physics_abscissa <= STABILITY_MARGIN)),
+            "growth_rate": self.growth.rate if math.isfinite(self.growth.rate) else None,  # None: not resolved
+            "growth_resolution": self.growth.resolution if math.isfinite(self.growth.rate) else None,
+            "verdicts_disagree": bool(finished and self.growth.disagrees(self.spectral_abscissa)),
             "diverged": self.diverged is not None,
             "interrupted": self.interrupted,
             "diverged_at": None if self.diverged is None else self.diverged.time,
@@ -98,16 +102,17 @@ def energy_basis(scenario: Scenario) -> Design:
     return design_for(scenario, "rotating")
 
 
-def sampled_loop_abscissa(scenario: Scenario, plant: Plant, controller: DigitalController) -> float | None:
-    """Spectral abscissa [1/s] of the plant's linearisation closed by the digital controller, with
-    the gain mismatches; None for a saturated loop (not linear) or a plant without a linear model."""
-    if scenario.saturation is not None:
-        return None
+def loop_abscissae(scenario: Scenario, plant: Plant, controller: DigitalController) -> tuple[float, float]:
+    """Spectral abscissae [1/s] of the digital loop closed around the plant's linearisation, as
+    the plant integrates and as continuous physics (exact ZOH), with the gain mismatches; the
+    force limit is left out (it is inactive near the steady state)."""
     lin = plant.linearise()
-    if lin is None:
-        return None
-    z = transition_poles(lin.Phi, lin.Gamma * scenario.actuator_gain, scenario.sensor_gain * lin.C, controller)
-    return sampled_abscissa(z, scenario.control_period)
+    period = scenario.control_period
+    abscissae = []
+    for Phi, Gamma, C in ((lin.Phi, lin.Gamma, lin.C), physics_period(lin, period) or (lin.Phi, lin.Gamma, lin.C)):
+        z = transition_poles(Phi, Gamma * scenario.actuator_gain, scenario.sensor_gain * C, controller)
+        abscissae.append(sampled_abscissa(z, period))
+    return abscissae[0], abscissae[1]
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
@@ -135,7 +140,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
 
-    abscissa = sampled_loop_abscissa(scenario, plant, controller)  # before the run: the steady state
+    abscissa, physics = loop_abscissae(scenario, plant, controller)  # before the run: the steady state
     started = time.perf_counter()
     diverged = None
     interrupted = False
@@ -185,4 +190,6 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         interrupted=interrupted,
         physics_step=plant.physics_step,
         spectral_abscissa=abscissa,
+        physics_abscissa=physics,
+        growth=envelope_growth(times[:kept], residual, 2 * math.pi / energy_design.model.omega[0]),
     )

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, replace
 
 from controllers.design import PLANT_MODES, SCHEMES
 from plants.beam import DEFAULT_ETA, Beam, InputError, Layout, Spin
+from plants.damping import DEFAULT_DAMPING_MODEL, check_damping_model
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec, TipLoad
 from plants.registry import PLANTS
 
@@ -20,6 +21,7 @@ class Scenario:
     plant: str = "fe"
     scheme: str = "rotating"
     damping: float = 0.02  # plant material damping ratio
+    damping_model: str = DEFAULT_DAMPING_MODEL  # modal | kelvin-voigt | mass (plants.damping)
     duration: float = 0.5  # s
     initial: str = "tip-load"  # tip-load[:F] | mode:K | impulse:NODE
     eta: float = DEFAULT_ETA
@@ -42,6 +44,7 @@ class Scenario:
         if self.scheme not in SCHEMES:
             raise InputError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         _check(self.damping >= 0 and self.damping < 1, "damping", self.damping, "in [0, 1)")
+        check_damping_model(self.damping_model)
         _check(self.duration > 0, "duration", self.duration, "> 0 s")
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
         _check(self.spin_up >= 0, "spin-up time", self.spin_up, ">= 0 s")
@@ -73,7 +76,8 @@ class Scenario:
         beam = replace(nominal, bending_stiffness=nominal.EI * self.ei_factor, mass_per_length=nominal.rho_A * self.rho_a_factor,
                        axial_stiffness=nominal.EA * self.ei_factor)
         spin = Spin(self.design_spin().omega * (1 + self.spin_error), ramp_time=self.spin_up)
-        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping, layout=Layout())
+        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping,
+                         damping_model=self.damping_model, layout=Layout())
 
     def initial_condition(self) -> InitialCondition:
         kind, _, value = self.initial.partition(":")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.paper.reproduce import PAPER_DAMPING, POLE_CASES, energies, observer_error
+from harness.paper.residual import claim_lines, residual_claim
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -246,6 +247,7 @@ def write_report(path: Path, traces: dict, reports: dict, scheme1, duration: flo
         *energy_index_section(period),
         *figures_section(traces, reports, duration),
         *limits_section(reports, scheme1, traces["scheme 1, undamped"].model),
+        *claim_lines(residual_claim()),
         "Figures: " + ", ".join(figures),
         "",
     ]

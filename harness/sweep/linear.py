@@ -91,7 +91,7 @@ def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarr
     if scenario.plant == "fe":
         pieces = _PIECES.get_or_make(scenario.design_beam(), lambda: FEPieces.assemble(scenario.design_beam()))
         fe = pieces.model(scenario)
-        return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping), scenario.plant_spec().layout)
+        return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping, model=scenario.damping_model), scenario.plant_spec().layout)
     spec = scenario.plant_spec()
     plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
     return plant.A, plant.B, plant.C

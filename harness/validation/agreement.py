@@ -1,31 +1,64 @@
-"""Agreement checks of each plant against the full-order FE plant, with their tolerances."""
+"""Agreement checks of each plant against the full-order FE plant, with their tolerances and the
+reason for each; and each run's time-domain cross-check of its own linear verdict.
+
+Every check is |value| <= tolerance, so each can fail: a frequency, a damping ratio, a stability
+verdict, a margin or a response that moves away from the FE plant's by more than the physics of
+the independent plant explains."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 DAMPINGS = (0.0, 0.02)
 REFERENCE = "fe"
+DESIGNED = ("rotating", "nonrotating", "published")
+MODES = 6  # "the first six modes": 4 controlled, 2 residual
+NUMERICAL_DAMPING_BOUND = 0.25  # |sigma / sigma_FE - 1| at zeta = 0 beyond which a plant is flagged (the issue's)
 
-
-# Agreement tolerances against the FE plant, per plant: relative error of lambda_1..4,
-# |closed-loop tip-RMS ratio - 1| and |log2 of the final residual-energy ratio| (designed
-# schemes, both dampings). lambda: the modal plant is the 12-element mesh (mode 4 +0.05 %),
-# Exudyn's ANCF matches the axial-coupled FE to 0.2 % (issue 5), MuJoCo's inextensible chain
-# converges from above (+0.3 % on mode 4 at N = 24, no Coriolis stretch). Tip RMS over the run
-# is dominated by mode 1 and its phase drift (measured within 0.5 %: 2 % allowed). Residual
-# energy (modes 5-6) is a small quantity driven by spillover, mostly forced response: Exudyn
-# and MuJoCo match their damping on mode 1 only (Kelvin-Voigt, so modes 5-6 are far more damped
-# than the FE plant's 2 %) and their mode-5/6 frequencies differ, so a factor 2 is allowed
-# (measured within a factor 1.4); the modal plant differs only by the modes above 6 (1 %).
+# Tolerances against the FE plant, per plant and check (values measured with `validate`, the
+# same damping law on every plant; the measured spread and its source in REASONS). lambda_k:
+# relative frequency error of modes 1-6;
+# zeta_k: relative difference of each mode's damping ratio; tip_rms: |closed-loop tip-RMS ratio - 1|;
+# residual_energy: |log2| of the final residual-energy ratio; abscissa_undamped / abscissa_damped:
+# relative difference of the sampled loop's spectral abscissa at zeta = 0 (where the residual
+# mode 6 sets it) and at 2 % (mode 1); gain_margin: |upward gain-margin difference| [dB].
 TOLERANCES = {
-    "modal": {"lambda": 1e-3, "tip_rms": 1e-3, "residual_energy": 0.05},
-    "exudyn": {"lambda": 2e-3, "tip_rms": 0.02, "residual_energy": 1.0},
-    "mujoco": {"lambda": 5e-3, "tip_rms": 0.02, "residual_energy": 1.0},
+    "modal": {"lambda": 3e-3, "zeta": 1e-5, "tip_rms": 1e-4, "residual_energy": 0.05, "abscissa_undamped": 0.01,
+              "abscissa_damped": 1e-4, "gain_margin": 0.2},
+    "exudyn": {"lambda": 3e-3, "zeta": 1e-5, "tip_rms": 2e-3, "residual_energy": 0.1, "abscissa_undamped": 0.03,
+               "abscissa_damped": 0.01, "gain_margin": 0.05},
+    "mujoco": {"lambda": 6e-3, "zeta": 2e-3, "tip_rms": 0.01, "residual_energy": 0.6, "abscissa_undamped": 0.2,
+               "abscissa_damped": 0.03, "gain_margin": 1.5},
 }
-
+# Why each is what it is: the measured spread (validate, 0.1 s and 0.5 s runs) and its source.
+REASONS = {
+    "lambda": "modal: its 12-element mesh against FE's 24 elements (mode 5 +0.12 %, mode 6 +0.25 %); exudyn: 12 ANCF "
+              "elements linearised about the 0.35 mm longer stretched beam (-0.03 % on mode 1, +0.22 % on mode 6); "
+              "mujoco: the inextensible 24-segment chain converges from above as 1/N^2 (+0.18 % on mode 1 to +0.49 % "
+              "on mode 6)",
+    "zeta": "the same law from each plant's own (M, K): only the Coriolis coupling of the extensible FE and ANCF beams "
+            "moves a complex eigenvalue's ratio (modal, exudyn: measured below 1e-6; the inextensible chain has none: "
+            "mode 1 +7.4e-4 of FE's); about 10x, or 2.7x for the chain. The issue's bound is 10 %",
+    "tip_rms": "mode 1 dominates the tip and its phase drift follows the mode-1 frequency offset (measured: modal "
+               "8e-6, exudyn 6e-4, mujoco 4e-3)",
+    "residual_energy": "modes 5-6 end as the quasi-static response to the control force, a small quantity read "
+                       "through the projection on the design modes: the chain's rigid segments project worst (measured "
+                       "|log2| modal 0.018, exudyn 0.042, mujoco 0.41 at 2 %, 0.05 undamped)",
+    "abscissa_undamped": "at zeta = 0 the abscissa is mode 6's growth (+0.004 1/s), which moves with mode 6's "
+                         "frequency and the integrator's period error (measured: modal +0.4 %, exudyn +-0.6 %, mujoco "
+                         "-11.8 %, of which -10 % is Euler's step); the issue's bound, 25 %, flags a plant as "
+                         "numerically damped",
+    "abscissa_damped": "mode 1 sets it, through its frequency and the controller's damping of it (measured: modal "
+                       "1.5e-5, exudyn 5e-3, mujoco 1.4e-2)",
+    "gain_margin": "the upward margin sits at a phase crossover near mode 1 (90 Hz; rotating, nonrotating) or mode 3 "
+                   "(690 Hz; published), which the frequency offsets move (measured: modal 0.09 dB, exudyn 0.02 dB, "
+                   "mujoco 0.73 dB)",
+    "growth": "each run's simulated residual-energy growth may not exceed its own linear verdict by more than the run "
+              "resolves (one-sided: see harness/closed_loop/growth.py; runs too short to resolve a rate are not checked)",
+}
 
 
 @dataclass
@@ -43,32 +76,69 @@ class Check:
         return {"plant": self.plant, "check": self.name, "value": self.value, "tolerance": self.tolerance, "pass": self.passed}
 
 
-
-def agreement(results: dict, frequencies: dict) -> list[Check]:
+def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
+    """``results``: (plant, scheme, damping) -> RunResult; ``modes``: plant -> damping -> the plant's
+    mode table; ``loops``: (plant, scheme, damping) -> its loop margins (controllers.margins)."""
     checks = []
-    reference = frequencies.get(REFERENCE)
+    reference = modes.get(REFERENCE)
     for plant, tol in TOLERANCES.items():
-        if plant not in frequencies or reference is None:
+        if plant not in modes or reference is None:
             continue
-        for k, (lam, ref) in enumerate(zip(frequencies[plant], reference)):
-            checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / ref - 1, tol["lambda"]))
+        mine, ref = modes[plant][max(DAMPINGS)], reference[max(DAMPINGS)]
+        for k, (lam, lam_ref) in enumerate(zip(mine["lambda"][:MODES], ref["lambda"][:MODES])):
+            checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / lam_ref - 1, tol["lambda"]))
+        for k, (zeta, zeta_ref) in enumerate(zip(mine["zeta"][:MODES], ref["zeta"][:MODES])):
+            checks.append(Check(plant, f"zeta_{k + 1} relative difference", zeta / zeta_ref - 1, tol["zeta"]))
         for damping in DAMPINGS:
-            for scheme in ("rotating", "nonrotating", "published"):
-                mine, ref = results.get((plant, scheme, damping)), results.get((REFERENCE, scheme, damping))
-                if mine is None or ref is None:
+            for scheme in DESIGNED:
+                key, ref_key = (plant, scheme, damping), (REFERENCE, scheme, damping)
+                if key not in results or ref_key not in results:
                     continue
+                mine, ref = results[key], results[ref_key]
                 label = f"{scheme} zeta={damping:g}"
                 checks.append(Check(plant, f"{label} tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, tol["tip_rms"]))
                 checks.append(Check(plant, f"{label} log2 final residual-energy ratio",
                                     float(np.log2(_tail(mine.residual_energy) / _tail(ref.residual_energy))),
                                     tol["residual_energy"]))
+                sigma, sigma_ref = mine.spectral_abscissa, ref.spectral_abscissa
+                checks.append(Check(plant, f"{label} spectral-abscissa sign differs (1: yes)",
+                                    float(np.sign(sigma) != np.sign(sigma_ref)), 0.0))
+                checks.append(Check(plant, f"{label} spectral-abscissa relative difference", sigma / sigma_ref - 1,
+                                    tol["abscissa_undamped" if damping == 0 else "abscissa_damped"]))
+                if key in loops and ref_key in loops and math.isfinite(loops[ref_key].gain_margin_db):
+                    # (a loop unstable at nominal gain has no margin to compare)
+                    checks.append(Check(plant, f"{label} gain-margin difference [dB]",
+                                        loops[key].gain_margin_db - loops[ref_key].gain_margin_db, tol["gain_margin"]))
+    for (plant, scheme, damping), result in results.items():
+        growth = result.growth
+        if np.isfinite(growth.rate) and result.diverged is None:
+            checks.append(Check(plant, f"{scheme} zeta={damping:g} simulated growth above the abscissa, in resolutions",
+                                growth.excess(result.spectral_abscissa), 1.0))
     return checks
 
+
+def numerical_damping(results: dict) -> dict:
+    """At zeta = 0, each plant's sampled abscissa (as integrated) against the FE plant's, per designed
+    scheme, with the shift its integrator causes; a plant outside NUMERICAL_DAMPING_BOUND (or of the
+    other sign) in any scheme is flagged as numerically damped."""
+    flags = {}
+    for plant in {p for p, _, _ in results if p != REFERENCE}:
+        schemes = {}
+        for scheme in DESIGNED:
+            mine, ref = results.get((plant, scheme, 0.0)), results.get((REFERENCE, scheme, 0.0))
+            if mine is None or ref is None:
+                continue
+            relative = mine.spectral_abscissa / ref.spectral_abscissa - 1
+            schemes[scheme] = {"spectral_abscissa": mine.spectral_abscissa, "physics_abscissa": mine.physics_abscissa,
+                               "fe_spectral_abscissa": ref.spectral_abscissa, "relative_difference": relative,
+                               "integrator_shift": mine.spectral_abscissa - mine.physics_abscissa}
+        flagged = any(not (abs(v["relative_difference"]) <= NUMERICAL_DAMPING_BOUND) for v in schemes.values())
+        flags[plant] = {"numerically_damped": flagged, "bound": NUMERICAL_DAMPING_BOUND, "schemes": schemes}
+    return flags
 
 
 def _rms(result) -> float:
     return float(np.sqrt(np.mean(result.tip**2)))
-
 
 
 def _tail(values: np.ndarray) -> float:

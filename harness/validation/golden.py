@@ -8,15 +8,17 @@ from __future__ import annotations
 from pathlib import Path
 
 GOLDEN = Path(__file__).resolve().parents[2] / "tests" / "golden" / "validate_quick.json"
-RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable")
+RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable",
+            "spectral_abscissa", "physics_abscissa")
 # Relative tolerance per plant, justified by its determinism: the linear plants are exact
 # matrix products (round-off); Exudyn and MuJoCo are bitwise repeatable on one machine, and a
 # different CPU or library build moves Newton iterates and summation order (stated bound).
 RELATIVE = {"fe": 1e-9, "modal": 1e-9, "exudyn": 1e-6, "mujoco": 1e-6}
 CROSS_PLATFORM_RELATIVE = {"fe": 1e-7, "modal": 1e-7, "exudyn": 1e-3, "mujoco": 1e-3}
 # Absolute floors: values below these are round-off (e.g. residual energy with no control).
+# The abscissae are log|z| / T of eigenvalues: round-off ~1e-15 in |z| is ~2e-11 1/s at 20 kHz.
 ABSOLUTE = {"tip_rms_first": 1e-13, "tip_rms_last": 1e-13, "peak_force": 1e-9, "controlled_energy_last": 1e-20,
-            "residual_energy_last": 1e-22, "lambda": 1e-12}
+            "residual_energy_last": 1e-22, "lambda": 1e-12, "spectral_abscissa": 1e-8, "physics_abscissa": 1e-8}
 
 
 def golden_values(payload: dict) -> dict:

@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from harness.closed_loop.scenario import SCHEMES  # noqa: E402
+from harness.paper.residual import claim_lines  # noqa: E402
+from harness.validation.agreement import DESIGNED, MODES, REASONS, REFERENCE, TOLERANCES  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
@@ -71,28 +73,168 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
     return path
 
 
+def _figure_tip_difference(out: Path, results: dict, scheme: str) -> Path | None:
+    """Each plant's tip deflection minus the FE plant's (overlaid curves hide differences)."""
+    dampings = sorted({d for (p, s, d) in results if s == scheme and p == REFERENCE})
+    if not dampings:
+        return None
+    fig, axes = plt.subplots(len(dampings), 1, figsize=(9, 3.2 * len(dampings)), sharex=True, squeeze=False)
+    for ax, damping in zip(axes[:, 0], dampings):
+        ref = results[(REFERENCE, scheme, damping)]
+        for (plant, s, d), r in results.items():
+            if s == scheme and d == damping and plant != REFERENCE:
+                n = min(len(r.tip), len(ref.tip))
+                ax.plot(r.time[:n], (r.tip[:n] - ref.tip[:n]) * 1e6, lw=0.9, color=PLANT_COLOURS.get(plant), label=f"{plant} - fe")
+        ax.set_ylabel("tip difference [um]")
+        ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %: plant minus FE")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    path = out / f"tip_difference_{scheme}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | None:
+    """Bode (|L|, angle L) and Nyquist plots of L = -H P, the loop broken at the actuator, for every plant."""
+    chosen = {p: loop for (p, s, d), loop in loops.items() if s == scheme and d == damping}
+    if not chosen:
+        return None
+    fig = plt.figure(figsize=(12, 6.5))
+    mag, nyquist = fig.add_subplot(2, 2, 1), fig.add_subplot(1, 2, 2)
+    phase = fig.add_subplot(2, 2, 3, sharex=mag)
+    for plant, loop in chosen.items():
+        hz, L = loop.omega / (2 * np.pi), loop.response
+        colour = PLANT_COLOURS.get(plant)
+        mag.semilogx(hz, 20 * np.log10(np.maximum(np.abs(L), 1e-30)), lw=0.8, color=colour, label=plant)
+        phase.semilogx(hz, np.degrees(np.angle(L)), lw=0.6, color=colour)
+        nyquist.plot(L.real, L.imag, lw=0.8, color=colour, label=plant)
+        m = loop.margins
+        if np.isfinite(m.phase_crossover_rad_s):
+            mag.plot(m.phase_crossover_rad_s / (2 * np.pi), -m.gain_margin_db, "o", ms=4, color=colour)
+    mag.axhline(0, color="grey", lw=0.6)
+    mag.set_ylabel("|L| [dB]")
+    mag.set_title(f"scheme {scheme}, damping {damping * 100:g} %: L = -H P, loop broken at the actuator")
+    mag.legend(fontsize=8)
+    phase.set_ylabel("angle L [deg]")
+    phase.set_xlabel("frequency [Hz]")
+    phase.set_yticks([-180, -90, 0, 90, 180])
+    reach = max(float(np.max(np.abs(loop.response))) for loop in chosen.values())
+    nyquist.set_title("Nyquist (o: the critical point -1" + (", off this scale" if reach < 0.5 else "") + ")")
+    if reach >= 0.5:
+        nyquist.plot([-1], [0], "ko", ms=5)
+    nyquist.set_xlabel("Re L")
+    nyquist.set_ylabel("Im L")
+    nyquist.set_aspect("equal", adjustable="datalim")
+    for ax in (mag, phase, nyquist):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / f"loop_{scheme}_zeta{damping:g}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _diverged_note(run: dict) -> str:
     return f" (diverged at {run['diverged_at']:.3g} s)" if run["diverged"] else ""
 
 
-def write_report(out: Path, payload: dict, results: dict) -> Path:
+def _number(value, spec: str, missing: str = "-") -> str:
+    return missing if value is None or not np.isfinite(value) else format(value, spec)
+
+
+def modes_section(payload: dict) -> list[str]:
+    """lambda and zeta of modes 1-6 per plant, from each plant's own linearisation."""
+    damped, undamped = "0.02", "0"
+    header = "| plant | quantity | " + " | ".join(f"mode {k}" for k in range(1, MODES + 1)) + " |"
+    lines = [f"## Modes 1-{MODES} per plant (each plant's own linearisation, {payload['damping_model']} law)", "",
+             "zeta: the damping ratio in the continuous physics at 2 %; as integrated: the same mode in the plant's "
+             "one-step map; integrator: the decay rate its time stepping adds at zeta = 0 (negative: numerical "
+             "damping) [1/s].", "", header, "|---|---|" + "---:|" * MODES]
+    for plant, tables in payload["modes"].items():
+        rows = (("lambda", tables[damped]["lambda"], ".4f"), ("zeta", tables[damped]["zeta"], ".5f"),
+                ("zeta as integrated", tables[damped]["zeta_integrated"], ".5f"),
+                ("integrator at zeta = 0 [1/s]", tables[undamped]["integrator_decay_rate"], "+.2e"))
+        for name, values, spec in rows:
+            lines.append(f"| {plant} | {name} | " + " | ".join(_number(v, spec) for v in values[:MODES]) + " |")
+    return lines + [""]
+
+
+def verdicts_section(payload: dict) -> list[str]:
+    lines = ["## Stability verdicts and margins", "",
+             "sigma: spectral abscissa of the sampled loop on the plant's linearisation as integrated and as continuous "
+             "physics [1/s]; growth: the simulated residual-mode energy's rate +- what the run resolves; margins of "
+             "the loop broken at the actuator (upward gain margin, downward one for a conditionally stable loop, "
+             "phase margin; none for a loop unstable at nominal gain).", "",
+             "| plant | scheme | zeta | stable | sigma integrated | sigma physics | growth | GM up [dB] @ Hz | GM down [dB] "
+             "| PM [deg] |", "|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    for r in payload["runs"]:
+        growth = "unresolved" if r["growth_rate"] is None else f"{r['growth_rate']:+.3g} +- {r['growth_resolution']:.2g}"
+        crossing = _number(r["phase_crossover_rad_s"] / (2 * np.pi), ".0f")
+        flags = (" (integrator decides)" if r["integrator_decides"] else "") + (" (**simulation disagrees**)"
+                                                                                   if r["verdicts_disagree"] else "")
+        lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}{flags} | "
+                     f"{r['spectral_abscissa']:+.4e} | {r['physics_abscissa']:+.4e} | {growth} | "
+                     f"{_number(r['gain_margin_db'], '.2f')} @ {crossing} | {_number(r['gain_margin_down_db'], '.2f')} | "
+                     f"{_number(r['phase_margin_deg'], '.1f', 'none' if r['stable'] else '-')} |")
+    disagree = [r for r in payload["runs"] if r["verdicts_disagree"]]
+    lines += ["", "Time-domain cross-check: " + (
+        "the simulated growth of every run agrees with its linear verdict within what the run resolves."
+        if not disagree else "**the simulation disagrees with the linear verdict** in " + ", ".join(
+            f"{r['plant']} {r['scheme']} zeta={r['damping']:g}" for r in disagree) + "."), ""]
+    return lines
+
+
+def numerical_damping_section(payload: dict) -> list[str]:
+    lines = ["## Numerical damping at zeta = 0", "",
+             "Each plant's sampled abscissa at zeta = 0 (as integrated) against the FE plant's, and the shift its "
+             "integrator causes (as integrated minus physics). A plant outside the bound is flagged as numerically "
+             "damped.", "", "| plant | scheme | sigma integrated | sigma physics | sigma FE | relative to FE | integrator shift | flag |",
+             "|---|---|---:|---:|---:|---:|---:|---|"]
+    for plant, entry in payload["numerical_damping"].items():
+        for scheme, v in entry["schemes"].items():
+            lines.append(f"| {plant} | {scheme} | {v['spectral_abscissa']:+.4e} | {v['physics_abscissa']:+.4e} | "
+                         f"{v['fe_spectral_abscissa']:+.4e} | {v['relative_difference']:+.1%} | {v['integrator_shift']:+.2e} | "
+                         f"{'**numerically damped**' if entry['numerically_damped'] else 'ok'} (bound {entry['bound']:.0%}) |")
+    return lines + [""]
+
+
+def tolerances_section() -> list[str]:
+    lines = ["## Tolerances and why", "", "| check | " + " | ".join(TOLERANCES) + " | reason |",
+             "|---|" + "---:|" * len(TOLERANCES) + "---|"]
+    for key in next(iter(TOLERANCES.values())):
+        lines.append(f"| {key} | " + " | ".join(f"{TOLERANCES[p][key]:g}" for p in TOLERANCES) + f" | {REASONS[key]} |")
+    lines.append(f"| growth | 1 resolution | 1 | 1 | {REASONS['growth']} |")
+    return lines + ["", "The sign of the spectral abscissa must be FE's in every designed scheme "
+                    f"({', '.join(DESIGNED)}) at both dampings.", ""]
+
+
+def write_report(out: Path, payload: dict, results: dict, loops: dict) -> Path:
     figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
+    figures += [_figure_tip_difference(out, results, s) for s in SCHEMES]
     figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
+    figures += [_figure_loop(out, loops, s, d) for s in DESIGNED for d in sorted({k[2] for k in loops})]
+    figures = [f for f in figures if f is not None]
     lines = [
         "# Validation: the paper's controller against independent plants",
         "",
         f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
         f"({DEFAULT_TIP_LOAD:g} N released at t = 0), "
-        f"{payload['duration']:g} s per run. Plants: {', '.join(payload['frequencies'])}.",
+        f"{payload['duration']:g} s per run, material damping law {payload['damping_model']} on every plant. "
+        f"Plants: {', '.join(payload['frequencies'])}.",
         "",
     ]
     if payload["unavailable"]:
         lines += ["Unavailable plants:", ""] + [f"- {k}: {v}" for k, v in payload["unavailable"].items()] + [""]
-    lines += ["## Open-loop frequencies (lambda)", "", "| plant | " + " | ".join(f"lambda_{k}" for k in range(1, 5)) + " |",
-              "|---|" + "---:|" * 4]
-    for plant, lam in payload["frequencies"].items():
-        lines.append(f"| {plant} | " + " | ".join(f"{v:.4f}" for v in lam) + " |")
-    lines += ["", "## Agreement with the full-order FE plant", "", _markdown_table(payload["agreement"]), "", "## Runs", "",
+    lines += modes_section(payload)
+    lines += ["## Agreement with the full-order FE plant", "", _markdown_table(payload["agreement"]), ""]
+    lines += tolerances_section()
+    lines += verdicts_section(payload)
+    lines += numerical_damping_section(payload)
+    lines += claim_lines(payload["residual_claim"])
+    lines += ["## Runs", "",
               "| plant | scheme | damping | stable | tip RMS first [mm] | tip RMS last [mm] | peak force [N] | R_r last | wall [s] |",
               "|---|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:

@@ -1,0 +1,107 @@
+"""The paper's residual-mode claim with numbers: without material damping, scheme 1 destabilises a
+residual mode of the 6-mode plant (section 4, Fig. 9).
+
+On the undamped paper plant (the 6-mode modal model, exact ZOH): the growth rate of mode 6 in
+the continuous design loop (eq. 34) and in the sampled loop of the DigitalController at several
+control periods, how it scales with the period (mode 6 sees the sample-and-hold lag omega_6 T / 2
+plus the observer's one-step prediction), and the smallest damping ratio of mode 6 alone that
+makes each loop stable.
+"""
+
+from __future__ import annotations
+
+import functools
+from types import SimpleNamespace
+
+import numpy as np
+from scipy import linalg
+from scipy.optimize import brentq
+
+from controllers.analysis import continuous_closed_loop, discrete_closed_loop, sampled_abscissa
+from controllers.runtime import DigitalController
+from plants.protocol import DEFAULT_CONTROL_PERIOD, PlantSpec
+
+PERIODS = (1e-4, 5e-5, 2.5e-5, 1.25e-5)  # s: 10, 20 (the default), 40 and 80 kHz
+SCHEME = "rotating"
+RESIDUAL_MODE = 6
+
+
+def _with_mode_damping(model, zeta: float) -> SimpleNamespace:
+    """The modal plant with damping ratio zeta on mode 6 only (its velocity row: -2 zeta omega_6)."""
+    A = model.A.copy()
+    k = RESIDUAL_MODE - 1
+    A[k, k] -= 2 * zeta * model.omega[k]
+    return SimpleNamespace(A=A, B=model.B, C=model.C)
+
+
+def _continuous(model, design) -> float:
+    return float(np.max(linalg.eigvals(continuous_closed_loop(model, design)).real))
+
+
+def _sampled(model, controller: DigitalController) -> float:
+    return sampled_abscissa(linalg.eigvals(discrete_closed_loop(model, controller)), controller.control_period)
+
+
+def _stabilising(abscissa) -> float:
+    """Smallest mode-6 damping ratio with abscissa(zeta) <= 0 (the abscissa falls with it)."""
+    if abscissa(0.0) <= 0:
+        return 0.0
+    return float(brentq(abscissa, 0.0, 0.05, xtol=1e-12))
+
+
+@functools.cache
+def residual_claim() -> dict:
+    from controllers.design import design_controller
+    from plants.fe_plant import ModalPlant
+
+    model = ModalPlant(PlantSpec(damping_ratio=0.0)).model
+    design = design_controller(SCHEME)
+    omega_6 = float(model.omega[RESIDUAL_MODE - 1])
+    sampled = {}
+    for period in PERIODS:
+        controller = DigitalController(design, control_period=period)
+        sampled[period] = {
+            "abscissa": _sampled(model, controller),
+            "mode6_phase_per_period_rad": omega_6 * period,
+            "stabilising_zeta6": _stabilising(lambda z, c=controller: _sampled(_with_mode_damping(model, z), c)),
+        }
+    continuous = _continuous(model, design)
+    periods = np.array(PERIODS)
+    excess = np.array([sampled[p]["abscissa"] - continuous for p in PERIODS])
+    exponent = float(np.polyfit(np.log(periods), np.log(excess), 1)[0]) if np.all(excess > 0) else float("nan")
+    return {
+        "scheme": SCHEME,
+        "plant": "modal, 6 modes, undamped",
+        "mode6_hz": omega_6 / (2 * np.pi),
+        "continuous_abscissa": continuous,
+        "continuous_stabilising_zeta6": _stabilising(lambda z: _continuous(_with_mode_damping(model, z), design)),
+        "sampled": [{"control_period": p, "rate_hz": 1 / p} | v for p, v in sampled.items()],
+        "sampled_default": sampled[DEFAULT_CONTROL_PERIOD]["abscissa"],
+        "stabilising_zeta6": sampled[DEFAULT_CONTROL_PERIOD]["stabilising_zeta6"],
+        "excess_growth_exponent": exponent,  # (sampled - continuous) ~ T^exponent
+    }
+
+
+def claim_lines(claim: dict) -> list[str]:
+    """The claim as markdown (the validate report and the paper summary)."""
+    rows = [f"| {1 / r['control_period'] / 1e3:g} kHz | {r['abscissa']:+.3e} | {r['mode6_phase_per_period_rad']:.3f} | "
+            f"{r['stabilising_zeta6']:.2e} |" for r in claim["sampled"]]
+    default = 1 / DEFAULT_CONTROL_PERIOD / 1e3
+    return [
+        "## The residual-mode claim, with numbers",
+        "",
+        f"Scheme 1 on the undamped paper plant ({claim['plant']}): mode 6 ({claim['mode6_hz']:.0f} Hz) is the only "
+        f"unstable pole. In the continuous design loop it grows at {claim['continuous_abscissa']:+.2e} 1/s; sampled "
+        f"at {default:g} kHz it grows at {claim['sampled_default']:+.2e} 1/s, "
+        f"{claim['sampled_default'] / claim['continuous_abscissa']:.1f} times faster: the sampled loop's phase lag at "
+        "mode 6 dominates the growth. The excess over the continuous rate scales as "
+        f"T^{claim['excess_growth_exponent']:.2f} with the control period T. The smallest damping ratio of mode 6 "
+        f"alone that makes the {default:g} kHz loop stable is {claim['stabilising_zeta6']:.2e} "
+        f"({claim['continuous_stabilising_zeta6']:.2e} for the continuous loop): far below the paper's 2 %, so any "
+        "material damping removes the instability, and an integrator's numerical damping can too.",
+        "",
+        "| control rate | mode-6 growth [1/s] | omega_6 T [rad] | stabilising zeta_6 |",
+        "|---:|---:|---:|---:|",
+        *rows,
+        "",
+    ]

@@ -1,0 +1,29 @@
+"""Each validation run's loop broken at the actuator: margins and the frequency response, from
+the plant's own linearisation (as integrated) and the run's digital controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.margins import Margins, loop_margins
+from controllers.runtime import DigitalController
+from harness.closed_loop.runner import RunResult, design_for
+from plants.protocol import Plant
+
+
+@dataclass(frozen=True)
+class Loop:
+    margins: Margins
+    omega: np.ndarray  # rad/s
+    response: np.ndarray  # L(e^{j omega T})
+
+
+def loop_of(plant: Plant, result: RunResult) -> Loop:
+    s = result.scenario
+    lin = plant.linearise()
+    controller = DigitalController(design_for(s), control_period=s.control_period, delay_samples=s.delay_samples)
+    margins, omega, L = loop_margins(lin.Phi, lin.Gamma * s.actuator_gain, s.sensor_gain * lin.C, controller,
+                                     abscissa=result.spectral_abscissa)
+    return Loop(margins, omega, L)
