@@ -12,8 +12,9 @@ import mujoco
 import numpy as np
 
 from plants.beam import Beam, Spin
+from plants.damping import DAMPING_MODELS
 from plants.fe_model import natural_frequencies
-from plants.mujoco_plant import STABILITY_BOUND, MuJoCoPlant, modal_damping, modes, undamped_modes
+from plants.mujoco_plant import STABILITY_BOUND, MuJoCoPlant, modes, undamped_modes
 from plants.protocol import PlantSpec, TipLoad
 from timing import best_of
 
@@ -142,11 +143,13 @@ def integrators() -> None:
 
 
 def damping() -> None:
-    print("\nKelvin-Voigt joint damping matched to zeta = 2 % on mode 1 (modal ratios, %)")
+    print("\nDamping laws at zeta = 2 % (each mode's ratio in the chain's own linearisation, %; wall per 50 ms)")
     for eta in (0.0, 3.0):
-        plant = MuJoCoPlant(PlantSpec(spin=Spin(eta * SCALE), damping_ratio=0.02))
-        zeta = modal_damping(plant.linearisation)[:8]
-        print(f" eta = {eta:g}: beta = {plant.beta:.4e} s, zeta 1-8 = {np.array2string(100 * zeta, precision=2)}")
+        for model in DAMPING_MODELS:
+            spec = PlantSpec(spin=Spin(eta * SCALE), damping_ratio=0.02, damping_model=model)
+            zeta = np.array(modes(spec, 8)["zeta"])
+            wall = stepping_times(MuJoCoPlant(spec), 0.05, repeat=1)[0]
+            print(f" eta = {eta:g}, {model:>12}: zeta 1-8 = {np.array2string(100 * zeta, precision=2)}  {wall:.2f} s")
 
 
 def hub() -> None:

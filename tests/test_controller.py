@@ -266,7 +266,7 @@ def test_loop_margins_of_a_delayed_integrator_match_the_analytic_answer():
     (gain margin 1/(kT)) and |L| = 1 at theta = 2 asin(kT/2) (phase margin pi/2 - 3 asin(kT/2))."""
     from types import SimpleNamespace
 
-    from controllers.analysis import loop_margins
+    from controllers.margins import loop_margins
 
     T, k = 1e-3, 200.0
     # controller xi+ = y, F = -xi: H(z) = -1/z, so L = -H P = P / z

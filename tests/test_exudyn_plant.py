@@ -52,15 +52,15 @@ def test_spinning_modes_match_the_fe_model_with_coriolis():
     assert exudyn[0] == pytest.approx(3.7394, abs=2e-4)
 
 
-def test_damping_is_calibrated_on_the_first_mode():
-    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+def test_kelvin_voigt_damping_is_calibrated_on_the_first_mode():
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02, damping_model="kelvin-voigt")
     zeta = modes(spec, 4)["zeta"]
-    assert zeta[0] == pytest.approx(0.02, rel=1e-5)
+    assert zeta[0] == pytest.approx(0.02, rel=2e-3)  # modal ratio; the complex eigenvalue adds Coriolis coupling
     # stiffness-proportional (Kelvin-Voigt) damping grows roughly with frequency: 12.6, 36, 72 %
     assert 0.1 < zeta[1] < zeta[2] < zeta[3] < 1.0
     assert kelvin_voigt_beta(spec) > 0.0
-    assert kelvin_voigt_beta(PlantSpec(spin=SPIN)) == 0.0
-    assert modes(PlantSpec(spin=SPIN), 4)["zeta"] == [0.0] * 4
+    assert kelvin_voigt_beta(PlantSpec(spin=SPIN, damping_ratio=0.02)) == 0.0  # the modal law acts as forces
+    assert modes(PlantSpec(spin=SPIN), 4)["zeta"] == pytest.approx([0.0] * 4, abs=1e-9)
 
 
 @pytest.mark.crosssim

@@ -124,8 +124,9 @@ def test_run_command_json(tmp_path):
     out = harness_cli("run", "--plant", "fe", "--scheme", "rotating", "--duration", "0.02", "--out", str(tmp_path), "--json")
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
-    for key in ("plant", "scheme", "damping", "stable", "diverged", "tip_rms_first", "tip_rms_last", "peak_force",
-                "residual_energy_last", "controlled_energy_last", "sim_s", "wall_s", "rrd"):
+    for key in ("plant", "scheme", "damping", "damping_model", "stable", "linear", "spectral_abscissa", "physics_abscissa",
+                "integrator_decides", "growth_rate", "growth_resolution", "verdicts_disagree", "diverged", "tip_rms_first",
+                "tip_rms_last", "peak_force", "residual_energy_last", "controlled_energy_last", "sim_s", "wall_s", "rrd"):
         assert key in summary
     assert Path(summary["rrd"]).exists()
     assert summary["sim_s"] == pytest.approx(0.02)
@@ -138,6 +139,11 @@ def test_run_command_json(tmp_path):
         (["run", "--scheme", "magic"], "scheme must be one of"),
         (["run", "--duration", "-1"], "duration must be > 0"),
         (["run", "--damping", "-0.1"], "damping must be in [0, 1)"),
+        (["run", "--damping-model", "rayleigh"], "damping model must be one of modal, kelvin-voigt, mass"),
+        (["run", "--plant", "modal", "--damping-model", "kelvin-voigt", "--duration", "0.001"], "bending modes of the FE model oscillate"),
+        (["modes", "--damping-model", "viscous"], "damping model must be one of"),
+        (["modes", "--damping", "1.5"], "damping ratio must be in [0, 1)"),
+        (["validate", "--damping-model", "none"], "damping model must be one of"),
         (["run", "--initial", "mode:9"], "initial condition must be"),
         (["run", "--plant", "mujoco", "--physics-step", "3e-5"], "not an integer multiple"),
         (["run", "--plant", "exudyn", "--physics-step", "3e-5"], "not an integer multiple"),
@@ -153,6 +159,23 @@ def test_bad_input_is_one_line_exit_2(args, message, tmp_path):
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and message in lines[0], out.stderr
     assert "Traceback" not in out.stderr
+
+
+@pytest.mark.crosssim
+@pytest.mark.parametrize("plant", ["mujoco", "exudyn"])
+def test_independent_plants_give_their_own_linear_verdict(plant, tmp_path):
+    """`run --plant P --scheme rotating --damping 0 --json`: finite abscissae from the plant's own
+    linearisation, with FE's verdict (unstable: mode 6 grows), as integrated and as physics."""
+    verdicts = {}
+    for name in ("fe", plant):
+        out = harness_cli("run", "--plant", name, "--scheme", "rotating", "--damping", "0", "--duration", "0.005",
+                          "--out", str(tmp_path), "--json")
+        assert out.returncode == 0, out.stderr
+        verdicts[name] = json.loads(out.stdout)
+    mine, fe = verdicts[plant], verdicts["fe"]
+    assert np.isfinite(mine["spectral_abscissa"]) and np.isfinite(mine["physics_abscissa"])
+    assert mine["stable"] == fe["stable"] is False and not mine["integrator_decides"]
+    assert mine["spectral_abscissa"] == pytest.approx(fe["spectral_abscissa"], rel=0.25)
 
 
 def test_every_command_has_help():

@@ -196,10 +196,10 @@ def test_spin_up_tracks_prescribed_hub():
     assert abs(plant.data.qvel[0] - spin.omega) < 1e-4
 
 
-def test_damping_matched_on_mode_one():
+def test_kelvin_voigt_damping_matched_on_mode_one():
     """Kelvin-Voigt joint damping hits spec.damping_ratio on mode 1 (exact complex eigenvalue of
     the linearisation); stiffness-proportional, it damps the higher modes more; none at 0."""
-    plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02))
+    plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02, damping_model="kelvin-voigt"))
     lin = plant.linearisation
     n = lin.M.shape[0]
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(lin.M, lin.K), -np.linalg.solve(lin.M, lin.C)]])
@@ -209,10 +209,22 @@ def test_damping_matched_on_mode_one():
     zeta = -s.real / np.abs(s)
     assert zeta[0] == pytest.approx(0.02, rel=1e-3)
     assert np.all(np.diff(zeta[:4]) > 0)
-    zeta_modal = modes(spec_at(3.0, damping_ratio=0.02))["zeta"]
-    assert zeta_modal[0] == pytest.approx(0.02, rel=1e-3)
+    assert plant.model.ntendon == 0 and np.all(plant.model.dof_damping[1:] > 0)
     assert np.all(MuJoCoPlant(spec_at(3.0)).model.dof_damping[1:] == 0.0)
-    assert np.all(np.array(modes(spec_at(3.0))["zeta"]) == 0.0)
+    assert np.array(modes(spec_at(3.0))["zeta"]) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("model", ["modal", "mass"])
+def test_matrix_laws_are_tendons_with_the_damping_matrix(model):
+    """The modal and mass laws: one fixed tendon per eigenvector of D, whose passive forces are
+    -D qvel exactly (MuJoCo's own inverse dynamics, differenced)."""
+    from plants.mujoco_plant import linearise
+
+    plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02, damping_model=model))
+    assert plant.model.ntendon == plant.model.nv - 1 and np.all(plant.model.dof_damping[1:] == 0.0)
+    measured = linearise(plant.model, plant.spec.spin.omega).C
+    undamped = linearise(MuJoCoPlant(spec_at(3.0)).model, plant.spec.spin.omega).C
+    np.testing.assert_allclose(measured - undamped, plant.damping, atol=1e-9 * np.abs(plant.damping).max())
 
 
 def test_determinism():

@@ -117,9 +117,33 @@ def test_paper_command_writes_figures_and_summary(tmp_path: Path, capsys: pytest
         "## Energy index",
         "## Figures against",
         "## What does not reproduce",
+        "## The residual-mode claim, with numbers",
     ):
         assert heading in text
     assert "does not reproduce" in text
+
+
+def test_residual_claim_in_numbers() -> None:
+    """Scheme 1 on the undamped paper plant: mode 6 grows in the continuous loop (+5e-4 1/s) and
+    7.5 times faster sampled at 20 kHz; the excess over the continuous rate falls about linearly
+    with the control period; a mode-6 damping ratio of 2.4e-7 stabilises the 20 kHz loop, and
+    every ratio above it too."""
+    from harness.paper.residual import _sampled, _with_mode_damping, residual_claim
+
+    claim = residual_claim()
+    assert 0 < claim["continuous_abscissa"] < 1e-3 < claim["sampled_default"] < 1e-2
+    rates = [r["abscissa"] for r in claim["sampled"]]  # control periods descending
+    assert all(a > b > claim["continuous_abscissa"] for a, b in zip(rates, rates[1:]))
+    assert claim["excess_growth_exponent"] == pytest.approx(1.0, abs=0.1)
+    zeta6 = claim["stabilising_zeta6"]
+    assert 1e-8 < claim["continuous_stabilising_zeta6"] < zeta6 < 1e-6
+    from controllers.design import design_controller
+    from controllers.runtime import DigitalController
+    from plants.fe_plant import ModalPlant
+    from plants.protocol import PlantSpec
+
+    model, controller = ModalPlant(PlantSpec(damping_ratio=0.0)).model, DigitalController(design_controller("rotating"))
+    assert _sampled(_with_mode_damping(model, 0.9 * zeta6), controller) > 0 > _sampled(_with_mode_damping(model, 1.1 * zeta6), controller)
 
 
 def test_paper_bad_duration(capsys: pytest.CaptureFixture) -> None:

@@ -50,6 +50,7 @@ VERIFY = [  # (scenario, stable?) incl. gain and EI mismatch, a delay, and schem
     (Scenario(plant="fe", scheme="nonrotating", eta=8.0, ei_factor=0.9, actuator_gain=1.3, sensor_gain=0.8), True),
     (Scenario(plant="modal", scheme="nonrotating", eta=25.0, damping=1e-3), False),
     (Scenario(plant="fe", scheme="rotating", eta=0.0, delay_samples=1), True),
+    (Scenario(plant="fe", scheme="published", damping_model="mass"), True),  # the law reaches the stability path
 ]
 
 
@@ -61,7 +62,7 @@ def test_vectorised_stability_agrees_with_time_simulation():
         assert sim["error"] is None and exact["error"] is None
         assert sim["stable"] is stable and exact["stable"] is stable
         assert exact["spectral_abscissa"] == pytest.approx(sim["spectral_abscissa"], rel=1e-6, abs=1e-9)
-    for sim, cont in zip(simulated[:3], continuous, strict=True):  # vs the 20 kHz loop: within ~0.2 %
+    for sim, cont in zip(simulated[:3], continuous[:3], strict=True):  # vs the 20 kHz loop: within ~0.2 %
         assert cont["stable"] is sim["stable"]
         assert cont["spectral_abscissa"] == pytest.approx(sim["spectral_abscissa"], rel=0.02, abs=0.05)
 
@@ -168,6 +169,7 @@ rho_a_factor = { uniform = [0.95, 1.05] }
     ("[simulate.grid]\neta = ['fast']", "[simulate.grid] eta: 'fast' is not a finite number"),
     ("[simulate.grid]\nscheme = ['magic']", "scheme must be one of rotating, nonrotating, published, off, got 'magic'"),
     ("[simulate.grid]\ndelay_samples = [2]", "delay samples must be 0 or 1, got 2"),
+    ("[simulate.grid]\ndamping_model = ['rayleigh']", "damping_model = 'rayleigh': damping model must be one of modal, kelvin-voigt, mass"),
     ("[stability.grid]\nplant = ['exudyn']", "the stability method needs a linear plant (fe, modal), got plant 'exudyn'"),
     ("[stability.grid]\ndelay_samples = [1]", "delay_samples 1 needs loop = \"sampled\""),
     ("[stability]\nloop = 'exact'", "loop must be one of continuous, sampled, got 'exact'"),

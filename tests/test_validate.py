@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness.validation.golden import GOLDEN, compare
@@ -31,12 +32,28 @@ def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
     assert not payload["unavailable"], payload["unavailable"]
     assert len(payload["runs"]) == 4 * 4 * 2
     assert {r["plant"] for r in payload["runs"]} == {"fe", "modal", "exudyn", "mujoco"}
-    assert len(payload["agreement"]) == 3 * 16  # modal, exudyn, mujoco against fe
+    # modal, exudyn, mujoco against fe: lambda and zeta of modes 1-6, four checks per designed scheme and
+    # damping, the gain margin where FE's loop is stable (2 %); 0.1 s runs do not resolve a growth rate
+    assert payload["damping_model"] == "modal"
+    assert len(payload["agreement"]) == 3 * (12 + 3 * 2 * 4 + 3)
     failed = [c for c in payload["agreement"] if not c["pass"]]
     assert not failed, failed
+    for run in payload["runs"]:
+        assert np.isfinite(run["spectral_abscissa"]) and np.isfinite(run["physics_abscissa"]), run
+        for key in ("gain_margin_db", "gain_margin_down_db", "phase_margin_deg", "growth_rate", "linear"):
+            assert key in run
+        if run["damping"] == 0.02 and run["scheme"] != "off":
+            assert run["gain_margin_db"] > 40, run
+    for plant, tables in payload["modes"].items():
+        np.testing.assert_allclose(tables["0.02"]["zeta"], 0.02, rtol=0.1, err_msg=plant)
+    assert not any(flag["numerically_damped"] for flag in payload["numerical_damping"].values())
+    assert payload["residual_claim"]["sampled_default"] > payload["residual_claim"]["continuous_abscissa"] > 0
     report = (out / "report.md").read_text()
-    assert "Agreement with the full-order FE plant" in report
-    for name in ("tip_rotating.png", "residual_energy_zeta0.02.png", "validation_zeta0.rrd", "validation_zeta0.02.rrd"):
+    for section in ("Agreement with the full-order FE plant", "Modes 1-6 per plant", "Tolerances and why",
+                    "Stability verdicts and margins", "Numerical damping at zeta = 0", "residual-mode claim"):
+        assert section in report, section
+    for name in ("tip_rotating.png", "tip_difference_rotating.png", "residual_energy_zeta0.02.png", "loop_rotating_zeta0.02.png",
+                 "loop_published_zeta0.png", "validation_zeta0.rrd", "validation_zeta0.02.rrd"):
         assert (out / name).stat().st_size > 1000, name
     assert "rerun " in done.stdout
 
@@ -64,7 +81,7 @@ def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
     from plants import registry
 
     monkeypatch.setitem(registry.PLANTS, "exudyn", ("plants.not_installed_simulator", "Plant", "modes"))
-    payload, results = validation(["fe", "exudyn"], 0.005, tmp_path)
+    payload, results, _ = validation(["fe", "exudyn"], 0.005, tmp_path)
     assert "exudyn" in payload["unavailable"] and "not_installed_simulator" in payload["unavailable"]["exudyn"]
     assert {r["plant"] for r in payload["runs"]} == {"fe"} and len(payload["runs"]) == 8
     assert (tmp_path / "validation_zeta0.02.rrd").exists()

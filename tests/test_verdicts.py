@@ -1,0 +1,96 @@
+"""Every stability verdict can fail: the linear verdict from each plant's linearisation, the flag
+when the integrator decides it, the time-domain cross-check that catches a linearisation that
+is wrong, and the agreement checks on the abscissa."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from harness.closed_loop.growth import envelope_growth
+from harness.closed_loop.runner import run_closed_loop
+from harness.closed_loop.scenario import Scenario
+from harness.validation.agreement import agreement, numerical_damping
+from plants import exudyn_plant
+from plants.linear import zoh
+from plants.protocol import Linearisation
+from plants.registry import make_plant
+
+
+def test_growth_fit_recovers_a_known_rate_and_states_its_resolution():
+    t = np.arange(0, 2.0, 5e-5)
+    period = 1 / 33
+    clean = envelope_growth(t, np.exp(2 * 0.7 * t), period)
+    assert clean.rate == pytest.approx(0.7, rel=1e-6) and clean.resolution < 1e-6
+    beating = np.exp(2 * -3.0 * t) * (1 + 0.4 * np.cos(2 * np.pi * 1.3 * t))  # two close poles
+    fit = envelope_growth(t, beating, period)
+    assert abs(fit.rate + 3.0) < fit.resolution < 1.0
+    assert np.isnan(envelope_growth(t[:1000], np.ones(1000), period).rate)  # 50 ms: not resolved
+
+
+class LyingPlant:
+    """The modal plant stepped with mode 5 growing at +20 1/s, linearised without that growth."""
+
+    def __init__(self, spec):
+        self._plant = make_plant("modal", spec)
+        A = self._plant.A.copy()
+        A[4, 4] = 2 * 20.0  # velocity row of mode 5: 2 Re(lambda) = +40 1/s instead of -2 zeta omega_5
+        self._plant.Phi, self._plant.Gamma = zoh(A, self._plant.B, spec.control_period)
+        self._honest = Linearisation(*zoh(self._plant.A, self._plant.B, spec.control_period), self._plant.C)
+
+    def __getattr__(self, name):
+        return getattr(self._plant, name)
+
+    def linearise(self):
+        return self._honest
+
+
+def test_cross_check_catches_a_linearisation_that_hides_growth():
+    scenario = Scenario(plant="modal", scheme="off", damping=0.02, duration=0.5)
+    lying = run_closed_loop(scenario, plant=LyingPlant(scenario.plant_spec())).summary()
+    honest = run_closed_loop(scenario).summary()
+    assert lying["stable"] and lying["spectral_abscissa"] < 0  # what the linearisation claims
+    assert lying["growth_rate"] == pytest.approx(20.0, rel=0.05)
+    assert lying["verdicts_disagree"] and not honest["verdicts_disagree"]
+
+
+def test_integrator_damping_that_hides_growth_is_flagged(monkeypatch):
+    """Exudyn with spectral radius 0.9 (the earlier default): its integrator damps mode 6 enough to
+    call the undamped scheme-1 loop stable, while its physics (and FE) say unstable."""
+    exudyn_plant._linear.cache_clear()  # the linearisation is cached per plant configuration
+    monkeypatch.setattr(exudyn_plant, "SPECTRAL_RADIUS", 0.9)
+    try:
+        damped = run_closed_loop(Scenario(plant="exudyn", damping=0.0, duration=0.002))
+    finally:
+        monkeypatch.undo()
+        exudyn_plant._linear.cache_clear()
+    fe = run_closed_loop(Scenario(plant="fe", damping=0.0, duration=0.002))
+    summary = damped.summary()
+    assert summary["spectral_abscissa"] < 0 < summary["physics_abscissa"]
+    assert summary["stable"] and summary["integrator_decides"]
+    flags = numerical_damping({("exudyn", "rotating", 0.0): damped, ("fe", "rotating", 0.0): fe})
+    assert flags["exudyn"]["numerically_damped"]
+    default = run_closed_loop(Scenario(plant="exudyn", damping=0.0, duration=0.002))
+    assert not default.summary()["integrator_decides"]
+    assert not numerical_damping({("exudyn", "rotating", 0.0): default, ("fe", "rotating", 0.0): fe})["exudyn"]["numerically_damped"]
+
+
+def _result(abscissa: float) -> SimpleNamespace:
+    return SimpleNamespace(spectral_abscissa=abscissa, physics_abscissa=abscissa, tip=np.ones(10),
+                           residual_energy=np.ones(10), growth=SimpleNamespace(rate=np.nan), diverged=None)
+
+
+@pytest.mark.parametrize("abscissa, failing", [(0.0036, set()), (-0.0036, {"sign", "relative"}), (0.0025, {"relative"})])
+def test_abscissa_checks_fail_on_another_sign_or_size(abscissa, failing):
+    table = {"lambda": [1.0] * 6, "zeta": [0.02] * 6}
+    modes = {"fe": {0.0: table, 0.02: table}, "mujoco": {0.0: table, 0.02: table}}
+    results = {("fe", "rotating", 0.0): _result(0.0039), ("mujoco", "rotating", 0.0): _result(abscissa)}
+    checks = [c for c in agreement(results, modes, {}) if "spectral-abscissa" in c.name]
+    failed = {("sign" if "sign" in c.name else "relative") for c in checks if not c.passed}
+    assert failed == failing
+
+
+def test_saturated_runs_are_marked_not_linear():
+    summary = run_closed_loop(Scenario(saturation=1.0, duration=0.005)).summary()
+    assert not summary["linear"] and np.isfinite(summary["spectral_abscissa"])
+    assert run_closed_loop(Scenario(duration=0.005)).summary()["linear"]
