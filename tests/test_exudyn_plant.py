@@ -149,7 +149,7 @@ def test_runs_are_bit_identical_and_plants_independent():
     assert np.array_equal(np.array(yb), alone_b)
 
 
-@pytest.mark.parametrize("force, reason", [(1e7, "Newton"), (1e9, "beyond the bound")])
+@pytest.mark.parametrize("force, reason", [(1e7, "Newton"), (1e6, "beyond the bound")])
 def test_absurd_force_raises_plant_diverged_and_reset_recovers(force, reason, capfd):
     plant = ExudynPlant(PlantSpec(spin=SPIN))
     y0, _ = plant.reset(TipLoad())

@@ -37,6 +37,7 @@ FLUSH_SECONDS = 5.0  # ... or sooner, so a kill loses little
 RESULT_COLUMNS = {
     "key": pa.string(), "method": pa.string(), "rpm": pa.float64(),
     "stable": pa.bool_(), "diverged": pa.bool_(), "timed_out": pa.bool_(), "spectral_abscissa": pa.float64(),
+    "physics_abscissa": pa.float64(),
     "tip_rms_first": pa.float64(), "tip_rms_last": pa.float64(), "tip_rms_reduction_db": pa.float64(),
     "peak_force": pa.float64(), "residual_energy_last": pa.float64(), "sim_s": pa.float64(),
     "wall_s": pa.float64(), "error": pa.string(), "finished": pa.float64(),
@@ -96,8 +97,8 @@ def simulate_point(point: Point, limit: float) -> dict:
         summary = result.summary()
         timed_out = isinstance(result.diverged, PointTimedOut)
         first, last = summary["tip_rms_first"], summary["tip_rms_last"]
-        row |= {name: summary[name] for name in ("spectral_abscissa", "tip_rms_first", "tip_rms_last", "peak_force",
-                                                  "residual_energy_last", "sim_s")}
+        row |= {name: summary[name] for name in ("spectral_abscissa", "physics_abscissa", "tip_rms_first", "tip_rms_last",
+                                                  "peak_force", "residual_energy_last", "sim_s")}
         row |= {
             "stable": None if timed_out else summary["stable"],
             "diverged": summary["diverged"] and not timed_out,

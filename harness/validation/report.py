@@ -17,6 +17,7 @@ from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
 PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
+NYQUIST_VIEW = 3.0  # the Nyquist plot's half-width where L reaches further
 
 
 def agreement_table(rows: list[dict]) -> str:
@@ -35,20 +36,30 @@ def _markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _figure_tip(out: Path, results: dict, scheme: str) -> Path:
-    dampings = sorted({d for (_, s, d) in results if s == scheme})
+def _figure_tip(out: Path, results: dict, scheme: str, *, difference: bool = False) -> Path | None:
+    """Tip deflection of every plant, or (``difference``) each plant's minus the FE plant's:
+    overlaid curves hide differences."""
+    dampings = sorted({d for (p, s, d) in results if s == scheme and (p == REFERENCE or not difference)})
+    if not dampings:
+        return None
     fig, axes = plt.subplots(len(dampings), 1, figsize=(9, 3.2 * len(dampings)), sharex=True, squeeze=False)
     for ax, damping in zip(axes[:, 0], dampings):
+        ref = results.get((REFERENCE, scheme, damping))
         for (plant, s, d), r in results.items():
-            if s == scheme and d == damping:
+            if s != scheme or d != damping or (difference and plant == REFERENCE):
+                continue
+            if difference:
+                n = min(len(r.tip), len(ref.tip))
+                ax.plot(r.time[:n], (r.tip[:n] - ref.tip[:n]) * 1e6, lw=0.9, color=PLANT_COLOURS.get(plant), label=f"{plant} - fe")
+            else:
                 ax.plot(r.time, r.tip * 1e3, lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
-        ax.set_ylabel("tip deflection [mm]")
-        ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %")
+        ax.set_ylabel("tip difference [um]" if difference else "tip deflection [mm]")
+        ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %" + (": plant minus FE" if difference else ""))
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    path = out / f"tip_{scheme}.png"
+    path = out / f"tip_{'difference_' if difference else ''}{scheme}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -68,30 +79,6 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
     fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} %")
     fig.tight_layout()
     path = out / f"residual_energy_zeta{damping:g}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _figure_tip_difference(out: Path, results: dict, scheme: str) -> Path | None:
-    """Each plant's tip deflection minus the FE plant's (overlaid curves hide differences)."""
-    dampings = sorted({d for (p, s, d) in results if s == scheme and p == REFERENCE})
-    if not dampings:
-        return None
-    fig, axes = plt.subplots(len(dampings), 1, figsize=(9, 3.2 * len(dampings)), sharex=True, squeeze=False)
-    for ax, damping in zip(axes[:, 0], dampings):
-        ref = results[(REFERENCE, scheme, damping)]
-        for (plant, s, d), r in results.items():
-            if s == scheme and d == damping and plant != REFERENCE:
-                n = min(len(r.tip), len(ref.tip))
-                ax.plot(r.time[:n], (r.tip[:n] - ref.tip[:n]) * 1e6, lw=0.9, color=PLANT_COLOURS.get(plant), label=f"{plant} - fe")
-        ax.set_ylabel("tip difference [um]")
-        ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %: plant minus FE")
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    path = out / f"tip_difference_{scheme}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -121,13 +108,16 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
     phase.set_ylabel("angle L [deg]")
     phase.set_xlabel("frequency [Hz]")
     phase.set_yticks([-180, -90, 0, 90, 180])
+    nyquist.plot([-1], [0], "ko", ms=5)
     reach = max(float(np.max(np.abs(loop.response))) for loop in chosen.values())
-    nyquist.set_title("Nyquist (o: the critical point -1" + (", off this scale" if reach < 0.5 else "") + ")")
-    if reach >= 0.5:
-        nyquist.plot([-1], [0], "ko", ms=5)
+    nyquist.set_title("Nyquist (o: the critical point -1" + (f"; shown within |L| < {NYQUIST_VIEW:g}" if reach > NYQUIST_VIEW else "") + ")")
+    if reach > NYQUIST_VIEW:  # undamped resonances go to infinity; what matters is near -1
+        nyquist.set_xlim(-NYQUIST_VIEW, NYQUIST_VIEW)
+        nyquist.set_ylim(-NYQUIST_VIEW, NYQUIST_VIEW)
+    mag.set_xlim(1.0, 0.5 / DEFAULT_CONTROL_PERIOD)
     nyquist.set_xlabel("Re L")
     nyquist.set_ylabel("Im L")
-    nyquist.set_aspect("equal", adjustable="datalim")
+    nyquist.set_aspect("equal", adjustable="box" if reach > NYQUIST_VIEW else "datalim")
     for ax in (mag, phase, nyquist):
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -213,7 +203,7 @@ def tolerances_section() -> list[str]:
 
 def write_report(out: Path, payload: dict, results: dict, loops: dict) -> Path:
     figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
-    figures += [_figure_tip_difference(out, results, s) for s in SCHEMES]
+    figures += [_figure_tip(out, results, s, difference=True) for s in SCHEMES]
     figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
     figures += [_figure_loop(out, loops, s, d) for s in DESIGNED for d in sorted({k[2] for k in loops})]
     figures = [f for f in figures if f is not None]
