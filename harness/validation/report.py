@@ -110,7 +110,8 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
     phase.set_yticks([-180, -90, 0, 90, 180])
     nyquist.plot([-1], [0], "ko", ms=5)
     reach = max(float(np.max(np.abs(loop.response))) for loop in chosen.values())
-    nyquist.set_title("Nyquist (o: the critical point -1" + (f"; shown within |L| < {NYQUIST_VIEW:g}" if reach > NYQUIST_VIEW else "") + ")")
+    clipped = f"; shown within |L| < {NYQUIST_VIEW:g}" if reach > NYQUIST_VIEW else ""
+    nyquist.set_title(f"Nyquist (o: the critical point -1{clipped})")
     if reach > NYQUIST_VIEW:  # undamped resonances go to infinity; what matters is near -1
         nyquist.set_xlim(-NYQUIST_VIEW, NYQUIST_VIEW)
         nyquist.set_ylim(-NYQUIST_VIEW, NYQUIST_VIEW)
@@ -135,6 +136,13 @@ def _number(value, spec: str, missing: str = "-") -> str:
     return missing if value is None or not np.isfinite(value) else format(value, spec)
 
 
+def _margin(value, spec: str) -> str:
+    """A margin: NaN for a loop unstable at nominal gain, +-inf where no crossing limits it."""
+    if np.isnan(value):
+        return "n/a"
+    return ("+inf" if value > 0 else "-inf") if np.isinf(value) else format(value, spec)
+
+
 def modes_section(payload: dict) -> list[str]:
     """lambda and zeta of modes 1-6 per plant, from each plant's own linearisation."""
     damped, undamped = "0.02", "0"
@@ -157,7 +165,7 @@ def verdicts_section(payload: dict) -> list[str]:
              "sigma: spectral abscissa of the sampled loop on the plant's linearisation as integrated and as continuous "
              "physics [1/s]; growth: the simulated residual-mode energy's rate +- what the run resolves; margins of "
              "the loop broken at the actuator (upward gain margin, downward one for a conditionally stable loop, "
-             "phase margin; none for a loop unstable at nominal gain).", "",
+             "phase margin; n/a for a loop unstable at nominal gain, inf where no crossing limits it).", "",
              "| plant | scheme | zeta | stable | sigma integrated | sigma physics | growth | GM up [dB] @ Hz | GM down [dB] "
              "| PM [deg] |", "|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
@@ -167,8 +175,8 @@ def verdicts_section(payload: dict) -> list[str]:
                                                                                    if r["verdicts_disagree"] else "")
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}{flags} | "
                      f"{r['spectral_abscissa']:+.4e} | {r['physics_abscissa']:+.4e} | {growth} | "
-                     f"{_number(r['gain_margin_db'], '.2f')} @ {crossing} | {_number(r['gain_margin_down_db'], '.2f')} | "
-                     f"{_number(r['phase_margin_deg'], '.1f', 'none' if r['stable'] else '-')} |")
+                     f"{_margin(r['gain_margin_db'], '.2f')} @ {crossing} | {_margin(r['gain_margin_down_db'], '.2f')} | "
+                     f"{_margin(r['phase_margin_deg'], '.1f')} |")
     disagree = [r for r in payload["runs"] if r["verdicts_disagree"]]
     lines += ["", "Time-domain cross-check: " + (
         "the simulated growth of every run agrees with its linear verdict within what the run resolves."
