@@ -32,8 +32,9 @@ Linearisation (the protocol's), about the stretched steady state in the rotating
 free ANCF co-ordinates: as physics, Exudyn's ComputeLinearizedSystem (M, D, K) of the rotating
 model with the same damping; as integrated, generalized-alpha's own step on that model with the
 solver's parameters (state [q; v; a]), over the substeps with the force held. The inertial plant
-follows that map to 1e-4 of a period's change in position (its rotating-frame form differs from
-the inertial integration at O(h^2)).
+follows that map to 2e-4 to 8e-4 of a period's change in position and 2e-3 in velocity (its
+rotating-frame form differs from the inertial integration at O(h^2)); the physics' exact hold
+misses by 10 times more.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ NAME = "exudyn"
 DEFAULT_ELEMENTS = 12  # ANCF cable elements
 DEFAULT_PHYSICS_STEP = 25e-6  # s; mode-4 period error ~ -(omega h)^2/12 = -0.24 % at eta = 3
 # generalized-alpha: 1.0 blows up with index-3 joints on the spinning hub; 0.9 damps mode 6 by
-# -0.08 1/s, twenty times the undamped loop's growth; 0.99 leaves -4e-5 1/s (linearisation).
+# -0.08 1/s, twenty times the undamped loop's growth; 0.99 leaves -7e-5 1/s (its linearisation).
 SPECTRAL_RADIUS = 0.99
 CLAMP = (0, 1, 3)  # root node coordinates fixed in the rotating frame: x, y, y' (the stretch x' stays free)
 esym = exu.symbolic

@@ -162,20 +162,20 @@ def test_bad_input_is_one_line_exit_2(args, message, tmp_path):
 
 
 @pytest.mark.crosssim
-@pytest.mark.parametrize("plant", ["mujoco", "exudyn"])
-def test_independent_plants_give_their_own_linear_verdict(plant, tmp_path):
-    """`run --plant P --scheme rotating --damping 0 --json`: finite abscissae from the plant's own
+def test_independent_plants_give_their_own_linear_verdict(tmp_path):
+    """`run --plant P --scheme rotating --damping 0 --json`: finite abscissae from each plant's own
     linearisation, with FE's verdict (unstable: mode 6 grows), as integrated and as physics."""
     verdicts = {}
-    for name in ("fe", plant):
+    for name in ("fe", "mujoco", "exudyn"):
         out = harness_cli("run", "--plant", name, "--scheme", "rotating", "--damping", "0", "--duration", "0.005",
                           "--out", str(tmp_path), "--json")
         assert out.returncode == 0, out.stderr
         verdicts[name] = json.loads(out.stdout)
-    mine, fe = verdicts[plant], verdicts["fe"]
-    assert np.isfinite(mine["spectral_abscissa"]) and np.isfinite(mine["physics_abscissa"])
-    assert mine["stable"] == fe["stable"] is False and not mine["integrator_decides"]
-    assert mine["spectral_abscissa"] == pytest.approx(fe["spectral_abscissa"], rel=0.25)
+    fe = verdicts.pop("fe")
+    for mine in verdicts.values():
+        assert np.isfinite(mine["spectral_abscissa"]) and np.isfinite(mine["physics_abscissa"])
+        assert mine["stable"] == fe["stable"] is False and not mine["integrator_decides"]
+        assert mine["spectral_abscissa"] == pytest.approx(fe["spectral_abscissa"], rel=0.25)
 
 
 def test_every_command_has_help():
