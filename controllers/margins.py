@@ -1,8 +1,8 @@
 """Gain and phase margins of the sampled loop broken at the actuator, from exact crossings.
 
 L(z) = -H(z) P(z): P = C (zI - Phi)^-1 Gamma the plant over one control period (as integrated),
-H the DigitalController from measurement to applied force (controllers.analysis.
-controller_state_space); the closed loop is 1 + L, and a loop-gain factor k (an actuator or
+H the DigitalController from measurement to applied force (DigitalController.state_space);
+the closed loop is 1 + L, and a loop-gain factor k (an actuator or
 sensor gain mismatch) makes it 1 + k L.
 
 What "gain margin" means here: the loop with factor k has a pole on the unit circle exactly where
@@ -30,7 +30,7 @@ import numpy as np
 from scipy import linalg
 from scipy.optimize import brentq
 
-from controllers.analysis import STABILITY_MARGIN, controller_state_space, is_null, sampled_abscissa, transition_poles
+from controllers.analysis import STABILITY_MARGIN, sampled_abscissa, transition_poles
 from controllers.runtime import DigitalController
 from plants.beam import InputError
 
@@ -53,10 +53,12 @@ class Margins:
     critical_gains: tuple[float, ...] = ()  # every k > 0 with a closed-loop pole on the unit circle
 
     def row(self) -> dict:
-        return {"gain_margin_db": self.gain_margin_db, "gain_margin_down_db": self.gain_margin_down_db,
-                "phase_margin_deg": self.phase_margin_deg, "phase_crossover_rad_s": self.phase_crossover_rad_s,
-                "phase_crossover_down_rad_s": self.phase_crossover_down_rad_s, "gain_crossover_rad_s": self.gain_crossover_rad_s,
-                "stability_margin": self.stability_margin}
+        """For JSON: None where there is no value (NaN: no margin, no crossing), +-inf kept (no limit)."""
+        values = {"gain_margin_db": self.gain_margin_db, "gain_margin_down_db": self.gain_margin_down_db,
+                  "phase_margin_deg": self.phase_margin_deg, "phase_crossover_rad_s": self.phase_crossover_rad_s,
+                  "phase_crossover_down_rad_s": self.phase_crossover_down_rad_s, "gain_crossover_rad_s": self.gain_crossover_rad_s,
+                  "stability_margin": self.stability_margin}
+        return {key: None if math.isnan(value) else value for key, value in values.items()}
 
 
 class LoopResponse:
@@ -67,8 +69,8 @@ class LoopResponse:
         if Gamma.shape[1] != 1 or C.shape[0] != 1:
             raise InputError(f"loop margins need one actuator and one sensor, got {Gamma.shape[1]} and {C.shape[0]}")
         self.period = controller.control_period
-        self.null = is_null(controller)
-        self.parts = [] if self.null else [_modal_form(Phi, Gamma, C), _modal_form(*controller_state_space(controller))]
+        self.null = controller.is_null
+        self.parts = [] if self.null else [_modal_form(Phi, Gamma, C), _modal_form(*controller.state_space())]
         self.poles = np.concatenate([p[0] for p in self.parts]) if self.parts else linalg.eigvals(Phi)
 
     def __call__(self, theta: np.ndarray | float) -> np.ndarray:

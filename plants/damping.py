@@ -40,21 +40,24 @@ def undamped_modes(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return np.sqrt(np.maximum(lam, 0.0)), phi
 
 
-def damping_matrix(model: str, zeta: float, M: np.ndarray, K: np.ndarray, K_material: np.ndarray | None = None) -> np.ndarray:
-    """D of ``model`` with ratio ``zeta`` (in every mode, or on mode 1) for the model (M, K, K_m)."""
+def damping_matrix(model: str, zeta: float, M: np.ndarray, K: np.ndarray, K_material: np.ndarray | None = None,
+                   modes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """D of ``model`` with ratio ``zeta`` (in every mode, or on mode 1) for the model (M, K, K_m);
+    ``modes``: undamped_modes(M, K), if already at hand."""
     check_damping_model(model)
     _check_ratio(zeta)
     if zeta == 0:
         return np.zeros_like(M)
     if model == "modal":
-        omega, phi = undamped_modes(M, K)
+        omega, phi = undamped_modes(M, K) if modes is None else modes
         Mphi = M @ phi
         return Mphi @ np.diag(2 * zeta * omega) @ Mphi.T
-    factor = proportional_factor(model, zeta, M, K, K_material)
+    factor = proportional_factor(model, zeta, M, K, K_material, modes=modes)
     return factor * (M if model == "mass" else K_material)
 
 
-def proportional_factor(model: str, zeta: float, M: np.ndarray, K: np.ndarray, K_material: np.ndarray | None = None) -> float:
+def proportional_factor(model: str, zeta: float, M: np.ndarray, K: np.ndarray, K_material: np.ndarray | None = None,
+                        modes: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """alpha [1/s] of D = alpha M (``mass``) or beta [s] of D = beta K_m (``kelvin-voigt``) giving
     mode 1 of (K, M) the modal ratio zeta: 2 zeta omega_1 / (phi_1^T (M or K_m) phi_1)."""
     _check_ratio(zeta)
@@ -62,7 +65,7 @@ def proportional_factor(model: str, zeta: float, M: np.ndarray, K: np.ndarray, K
         raise InputError(f"a proportional damping model is mass or kelvin-voigt, got {model!r}")
     if model == "kelvin-voigt" and K_material is None:
         raise InputError("the kelvin-voigt law needs the plant's material stiffness")
-    omega, phi = undamped_modes(M, K)
+    omega, phi = undamped_modes(M, K) if modes is None else modes
     weight = M if model == "mass" else K_material
     return 2 * zeta * omega[0] / float(phi[:, 0] @ weight @ phi[:, 0])
 

@@ -216,10 +216,18 @@ def _scatter(target: np.ndarray, rows: np.ndarray, cols: np.ndarray, blocks: np.
     np.add.at(target, (rows[:, :, None], cols[:, None, :]), blocks)
 
 
-def damping_matrix(fe: FEModel, *, zeta: float = 0.0, model: str = DEFAULT_DAMPING_MODEL) -> np.ndarray:
+def planar_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues omega^2 (ascending) and M-normalised shapes of (K, M), every mode."""
+    return linalg.eigh(fe.K, fe.M)
+
+
+def damping_matrix(fe: FEModel, *, zeta: float = 0.0, model: str = DEFAULT_DAMPING_MODEL,
+                   modes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Material damping D_e (eq. 13): the named law of plants.damping with ratio zeta on the planar
-    model (K, M), Kelvin-Voigt on the elastic stiffness K_l (the centrifugal part is not strain)."""
-    return damping.damping_matrix(model, zeta, fe.M, fe.K, fe.K_elastic)
+    model (K, M), Kelvin-Voigt on the elastic stiffness K_l (the centrifugal part is not strain);
+    ``modes``: planar_modes(fe), if already at hand."""
+    undamped = None if modes is None else (np.sqrt(np.maximum(modes[0], 0.0)), modes[1])
+    return damping.damping_matrix(model, zeta, fe.M, fe.K, fe.K_elastic, modes=undamped)
 
 
 def bending_fraction(fe: FEModel, shapes: np.ndarray) -> np.ndarray:

@@ -10,17 +10,18 @@ axial force).
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 from scipy import linalg
 
 from plants import hermite
 from plants.beam import DESIGN_ELEMENTS, Layout
-from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, spd_solve, spin_pieces, state_matrix
+from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequencies, planar_modes, spd_solve, spin_pieces, state_matrix
 from plants.linear import LinearPlant
 from plants.linearisation import mode_damping
 from plants.modal import ModalModel, modal_model
-from plants.protocol import Impulse, InitialCondition, PlantSpec, TipLoad, check_finite, mode_table
+from plants.protocol import Impulse, InitialCondition, Linearisation, PlantSpec, TipLoad, check_finite, mode_table
 
 FE_PLANT_ELEMENTS = 24  # twice the design mesh: more modes and true spillover, as a real structure has
 
@@ -45,6 +46,20 @@ def fe_state_space(fe: FEModel, damping: np.ndarray, layout: Layout) -> tuple[np
     return A, B, C
 
 
+def fe_reduced_state_space(fe: FEModel, damping: np.ndarray, layout: Layout, modes: int,
+                           planar: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the FE beam on its first ``modes`` planar modes of (K, M) (``planar``:
+    fe_model.planar_modes(fe), if at hand), state [q'; q]: fe_state_space in those co-ordinates with
+    the modes above dropped. With every mode kept it is that system exactly (a change of basis); a
+    truncation's error is the caller's to measure (the stability map's: benches/bench_stability_map.py)."""
+    phi = (planar_modes(fe) if planar is None else planar)[1][:, :modes]
+    # eq. 21 with M = I (mass-normalised modes), so without state_matrix's solves (most of its cost here)
+    A = np.block([[-(phi.T @ (fe.G + damping) @ phi), -(phi.T @ fe.K @ phi)], [np.eye(modes), np.zeros((modes, modes))]])
+    b = np.stack([fe.point_vector(x) for x in layout.actuator_x], -1)
+    c = np.stack([fe.point_vector(x) for x in layout.sensor_x])
+    return A, np.vstack([phi.T @ b, np.zeros((modes, b.shape[1]))]), np.hstack([np.zeros((c.shape[0], modes)), c @ phi])
+
+
 def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -> np.ndarray:
     """(w, w') at the design nodes -> FE DOF vector, Hermite-interpolated, u = 0."""
     w, slope = hermite.interpolate(np.asarray(field_x), shape[:, 0], shape[:, 1], fe.node_x[1:])
@@ -54,9 +69,9 @@ def _shape_to_dofs(fe: FEModel, field_x: tuple[float, ...], shape: np.ndarray) -
 
 
 class FEPlant(LinearPlant):
-    """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, modal damping
-    ``spec.damping_ratio`` in every planar mode; FE_PLANT_ELEMENTS elements by default, so it differs from
-    the 12-element 6-mode design model as a real structure would (more modes, true spillover)."""
+    """Full-order FE plant: all DOFs (axial on), Coriolis and spin softening, material damping by
+    the run's damping law (modal: the ratio in every planar mode); ``elements`` elements, so it differs from the
+    12-element 6-mode design model as a real structure would (more modes, true spillover)."""
 
     def __init__(self, spec: PlantSpec, *, elements: int = FE_PLANT_ELEMENTS, spinup_substeps: int = 4) -> None:
         beam, spin = spec.beam, spec.spin
@@ -89,6 +104,10 @@ class FEPlant(LinearPlant):
         if isinstance(initial, Impulse):
             return np.concatenate([spd_solve(self.fe.M, self.fe.point_vector(initial.x) * initial.impulse), np.zeros(n)])
         return super().initial_state(initial)
+
+    def linearise(self) -> Linearisation:
+        """At the final spin rate; the spin-up path steps a time-varying model, so not exact."""
+        return replace(super().linearise(), exact=self.spec.spin.constant)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:

@@ -80,9 +80,11 @@ class LinearPlant:
     def time(self) -> float:
         return self.steps_taken * self.spec.control_period
 
-    def nodal_field(self) -> NodalField:
-        v, n = self.field @ self.state, self.field.shape[0] // 4
-        return NodalField(v[:n], v[n : 2 * n], v[2 * n : 3 * n], v[3 * n :])
+    def snapshot(self) -> np.ndarray:
+        return self.state.copy()
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField:
+        return NodalField.stacked(snapshots @ self.field.T)
 
     def linearise(self) -> Linearisation:
         """Exact: the plant is its own linear model, stepped by its exact ZOH."""

@@ -6,9 +6,11 @@ A plant is constructed from a :class:`PlantSpec` (beam, spin, control period, da
 (zero-order hold), applied perpendicular to the undeformed beam in the rotating frame.
 Both return ``(measurement, info)`` in the Gymnasium manner: ``measurement`` holds the
 transverse deflection at each sensor position in the rotating frame [m], ``info`` at least
-``{"time": t}``. ``nodal_field()`` reports the transverse displacement, slope and their rates
-at the design-mesh nodes (``spec.layout.field_x``) in the rotating frame, for modal projection.
-``linearise()`` returns the plant's own linear model about its spinning steady state, as it
+``{"time": t}``. ``snapshot()`` copies the plant's state (a flat vector in the plant's own
+co-ordinates: cheap, the runner records one per control step) and ``nodal_fields(snapshots)``
+maps stacked snapshots to the transverse displacement, slope and their rates at the design-mesh
+nodes (``spec.layout.field_x``) in the rotating frame, for modal projection, after the run in one
+call. ``linearise()`` returns the plant's own linear model about its spinning steady state, as it
 integrates and as continuous physics (:class:`Linearisation`), from which the harness takes its
 stability verdict.
 """
@@ -91,12 +93,28 @@ InitialCondition = TipLoad | ModalDisplacement | Impulse
 @dataclass
 class NodalField:
     """Transverse displacement w [m], slope w' [rad] and their rates at the design nodes,
-    in the rotating frame, relative to the undeformed (straight) beam."""
+    in the rotating frame, relative to the undeformed (straight) beam: arrays (..., n_nodes),
+    one row per snapshot."""
 
     w: np.ndarray
     slope: np.ndarray
     w_rate: np.ndarray
     slope_rate: np.ndarray
+
+    @classmethod
+    def stacked(cls, values: np.ndarray) -> NodalField:
+        """From (..., 4 n_nodes) rows [w, w', w_rate, w'_rate]."""
+        return cls(*np.split(values, 4, axis=-1))
+
+    def stack(self) -> np.ndarray:
+        """(..., 4, n_nodes): w, w', w_rate, w'_rate."""
+        return np.stack([self.w, self.slope, self.w_rate, self.slope_rate], -2)
+
+
+def nodal_field(plant: Plant) -> NodalField:
+    """The plant's nodal field now (one snapshot), arrays (n_nodes,)."""
+    field = plant.nodal_fields(plant.snapshot()[None])
+    return NodalField(field.w[0], field.slope[0], field.w_rate[0], field.slope_rate[0])
 
 
 @dataclass(frozen=True)
@@ -106,7 +124,9 @@ class Linearisation:
     As integrated, over one control period with the force held: x_{k+1} = Phi x_k + Gamma F_k,
     y_k = C x_k. Where the plant has it, the continuous physics x' = A x + B F, y = C_physics x
     as well (its exact zero-order hold is what an ideal integrator would give; C_physics None: the
-    same C). ``exact``: Phi, Gamma are that hold (a plant without an integrator)."""
+    same C). ``exact``: step() is the exact hold of that physics on the state snapshot() returns,
+    with nothing else (no integrator, no nonlinearity, no time-varying spin), so a closed loop
+    around the plant may run as one recurrence."""
 
     Phi: np.ndarray
     Gamma: np.ndarray
@@ -146,7 +166,9 @@ class Plant(Protocol):
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]: ...
 
-    def nodal_field(self) -> NodalField: ...
+    def snapshot(self) -> np.ndarray: ...
+
+    def nodal_fields(self, snapshots: np.ndarray) -> NodalField: ...
 
     def linearise(self) -> Linearisation: ...
 

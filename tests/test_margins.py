@@ -15,8 +15,8 @@ from plants.registry import make_plant
 
 T = 1e-3
 # controller xi+ = y, F = -xi: H(z) = -1/z, so L = -H P = P / z
-DELAY = SimpleNamespace(control_period=T, delay_samples=0, K=np.eye(1), Ld=np.eye(1), Ad=np.zeros((1, 1)),
-                        Bd=np.zeros((1, 1)), C=np.zeros((1, 1)))
+DELAY = SimpleNamespace(control_period=T, delay_samples=0, is_null=False,
+                        state_space=lambda: (np.zeros((1, 1)), np.eye(1), -np.eye(1)))
 
 
 def test_conditionally_stable_loop_has_both_gain_margins():

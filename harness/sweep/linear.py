@@ -17,8 +17,8 @@ builds it (cached per plant configuration). The gain mismatches scale B and C.
 
 from __future__ import annotations
 
+import functools
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
@@ -30,39 +30,20 @@ from harness.closed_loop.runner import STABILITY_MARGIN, design_for
 from harness.closed_loop.scenario import Scenario
 from harness.sweep.spec import Point
 from plants.beam import Beam
-from plants.fe_model import FEModel, SpinPieces, damping_matrix, spin_pieces
-from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_state_space
+from plants.fe_model import FEModel, SpinPieces, damping_matrix, planar_modes, spin_pieces
+from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_reduced_state_space, fe_state_space
 
-CACHE_SIZE = 64  # plant configurations / designs kept per process
-
-
-class LRU(OrderedDict):
-    """A small least-recently-used cache: get(key, make) builds a missing entry with make()."""
-
-    def __init__(self, size: int = CACHE_SIZE, on_evict=None) -> None:
-        super().__init__()
-        self.size, self.on_evict = size, on_evict
-
-    def get_or_make(self, key, make):
-        if key in self:
-            self.move_to_end(key)
-            return self[key]
-        value = self[key] = make()
-        if len(self) > self.size:
-            _, old = self.popitem(last=False)
-            if self.on_evict:
-                self.on_evict(old)
-        return value
+CACHE_SIZE = 64  # plant configurations / controllers kept per process
 
 
-_CONTROLLERS = LRU()
-_MODAL = LRU()
-_PIECES = LRU(4)
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _controller(scheme: str, eta: float, period: float, delay: int) -> DigitalController:
+    return DigitalController(design_for(Scenario(scheme=scheme, eta=eta, control_period=period)), period, delay)
 
 
 def controller_for(s: Scenario) -> DigitalController:
-    key = (s.scheme, s.design_beam(), s.design_spin(), s.control_period, s.delay_samples)
-    return _CONTROLLERS.get_or_make(key, lambda: DigitalController(design_for(s), s.control_period, s.delay_samples))
+    """The scenario's digital controller (its matrices are read here, it is never stepped), once per design."""
+    return _controller(s.scheme, s.eta, s.control_period, s.delay_samples)
 
 
 @dataclass(frozen=True)
@@ -86,21 +67,42 @@ class FEPieces:
                        G=r * omega * self.pieces.G_unit, K_elastic=e * rest.K_elastic)
 
 
-def plant_matrices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied)."""
+def plant_matrices(scenario: Scenario, modes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied);
+    with ``modes``, the FE plant on its first ``modes`` planar modes."""
     if scenario.plant == "fe":
-        pieces = _PIECES.get_or_make(scenario.design_beam(), lambda: FEPieces.assemble(scenario.design_beam()))
-        fe = pieces.model(scenario)
-        return fe_state_space(fe, damping_matrix(fe, zeta=scenario.damping, model=scenario.damping_model), scenario.plant_spec().layout)
-    spec = scenario.plant_spec()
-    plant = _MODAL.get_or_make(spec, lambda: ModalPlant(spec))
+        fe, planar = _fe_model(scenario.design_beam(), scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
+        damping = damping_matrix(fe, zeta=scenario.damping, model=scenario.damping_model, modes=planar)
+        layout = scenario.plant_spec().layout
+        if modes is None:
+            return fe_state_space(fe, damping, layout)
+        return fe_reduced_state_space(fe, damping, layout, modes, planar)
+    plant = _modal_plant(scenario.plant_spec())
     return plant.A, plant.B, plant.C
+
+
+@functools.lru_cache(maxsize=4)
+def _fe_pieces(beam: Beam) -> FEPieces:
+    return FEPieces.assemble(beam)
+
+
+@functools.lru_cache(maxsize=16)
+def _fe_model(beam: Beam, eta: float, ei_factor: float, rho_a_factor: float, spin_error: float):
+    """The FE model of a plant configuration and its planar modes, shared by its dampings and schemes
+    (consecutive points: the sweep orders stability points by model)."""
+    fe = _fe_pieces(beam).model(Scenario(eta=eta, ei_factor=ei_factor, rho_a_factor=rho_a_factor, spin_error=spin_error))
+    return fe, planar_modes(fe)
+
+
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _modal_plant(spec) -> ModalPlant:
+    return ModalPlant(spec)  # only its matrices are read here, so a worker's threads may share it
 
 
 def loop_matrix(point: Point) -> np.ndarray:
     """The point's closed-loop matrix (continuous state matrix or sampled transition matrix)."""
     s = point.scenario
-    A, B, C = plant_matrices(s)
+    A, B, C = plant_matrices(s, point.plant_modes)
     loop = SimpleNamespace(A=A, B=B * s.actuator_gain, C=s.sensor_gain * C)  # what the controller sees
     if point.method == "continuous":
         return continuous_closed_loop(loop, design_for(s))

@@ -67,13 +67,15 @@ class Check:
     name: str
     value: float
     tolerance: float
+    damping: float | None = None  # the material damping of the runs it compares (None: not run-specific)
 
     @property
     def passed(self) -> bool:
         return bool(np.isfinite(self.value) and abs(self.value) <= self.tolerance)
 
     def row(self) -> dict:
-        return {"plant": self.plant, "check": self.name, "value": self.value, "tolerance": self.tolerance, "pass": self.passed}
+        row = {"plant": self.plant, "check": self.name, "value": self.value, "tolerance": self.tolerance, "pass": self.passed}
+        return row if self.damping is None else row | {"damping": self.damping}
 
 
 def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
@@ -95,25 +97,23 @@ def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
                 if key not in results or ref_key not in results:
                     continue
                 mine, ref = results[key], results[ref_key]
-                label = f"{scheme} zeta={damping:g}"
-                checks.append(Check(plant, f"{label} tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, tol["tip_rms"]))
-                checks.append(Check(plant, f"{label} log2 final residual-energy ratio",
-                                    float(np.log2(_tail(mine.residual_energy) / _tail(ref.residual_energy))),
-                                    tol["residual_energy"]))
                 sigma, sigma_ref = mine.spectral_abscissa, ref.spectral_abscissa
-                checks.append(Check(plant, f"{label} spectral-abscissa sign differs (1: yes)",
-                                    float(np.sign(sigma) != np.sign(sigma_ref)), 0.0))
-                checks.append(Check(plant, f"{label} spectral-abscissa relative difference", sigma / sigma_ref - 1,
-                                    tol["abscissa_undamped" if damping == 0 else "abscissa_damped"]))
+                rows = [("tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, tol["tip_rms"]),
+                        ("log2 final residual-energy ratio",
+                         float(np.log2(_tail(mine.residual_energy) / _tail(ref.residual_energy))), tol["residual_energy"]),
+                        ("spectral-abscissa sign differs (1: yes)", float(np.sign(sigma) != np.sign(sigma_ref)), 0.0),
+                        ("spectral-abscissa relative difference", sigma / sigma_ref - 1,
+                         tol["abscissa_undamped" if damping == 0 else "abscissa_damped"])]
                 if key in loops and ref_key in loops and math.isfinite(loops[ref_key].gain_margin_db):
                     # (a loop unstable at nominal gain has no margin to compare)
-                    checks.append(Check(plant, f"{label} gain-margin difference [dB]",
-                                        loops[key].gain_margin_db - loops[ref_key].gain_margin_db, tol["gain_margin"]))
+                    rows.append(("gain-margin difference [dB]", loops[key].gain_margin_db - loops[ref_key].gain_margin_db,
+                                 tol["gain_margin"]))
+                checks += [Check(plant, f"{scheme} zeta={damping:g} {name}", value, bound, damping) for name, value, bound in rows]
     for (plant, scheme, damping), result in results.items():
         growth = result.growth
         if np.isfinite(growth.rate) and result.diverged is None:
             checks.append(Check(plant, f"{scheme} zeta={damping:g} simulated growth above the abscissa, in resolutions",
-                                growth.excess(result.spectral_abscissa), 1.0))
+                                growth.excess(result.spectral_abscissa), 1.0, damping))
     return checks
 
 

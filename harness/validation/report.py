@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +19,17 @@ from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E4
 
 PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
 NYQUIST_VIEW = 3.0  # the Nyquist plot's half-width where L reaches further
+ENVELOPE_BINS = 1000  # per curve: about the figures' pixel columns
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(bin mid-times, minima, maxima) of y over ``bins`` equal bins: drawn as a band, the residual
+    energy (oscillating over decades within a pixel column) looks as its full curve does, and Agg
+    fills the band ~4x faster than it strokes that curve (measured: 1.3 s against 5.9 s, 4 curves)."""
+    width = max(1, len(t) // bins)
+    count = len(t) // width
+    rows, times = y[: count * width].reshape(count, width), t[: count * width].reshape(count, width)
+    return times.mean(1), rows.min(1), rows.max(1)
 
 
 def agreement_table(rows: list[dict]) -> str:
@@ -70,13 +82,16 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
     for ax, scheme in zip(axes.ravel(), SCHEMES):
         for (plant, s, d), r in results.items():
             if s == scheme and d == damping:
-                ax.semilogy(r.time, np.maximum(r.residual_energy, 1e-30), lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
+                ax.fill_between(*envelope(r.time, np.maximum(r.residual_energy, 1e-30)), lw=0, alpha=0.6,
+                                color=PLANT_COLOURS.get(plant), label=plant)
+        ax.set_yscale("log")
         ax.set_title(f"R_r, scheme {scheme}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} %")
+    fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} % "
+                 f"(band: its range over each 1/{ENVELOPE_BINS} of the run)")
     fig.tight_layout()
     path = out / f"residual_energy_zeta{damping:g}.png"
     fig.savefig(path, dpi=110)
@@ -137,8 +152,8 @@ def _number(value, spec: str, missing: str = "-") -> str:
 
 
 def _margin(value, spec: str) -> str:
-    """A margin: NaN for a loop unstable at nominal gain, +-inf where no crossing limits it."""
-    if np.isnan(value):
+    """A margin: None for a loop unstable at nominal gain, +-inf where no crossing limits it."""
+    if value is None or np.isnan(value):
         return "n/a"
     return ("+inf" if value > 0 else "-inf") if np.isinf(value) else format(value, spec)
 
@@ -170,7 +185,7 @@ def verdicts_section(payload: dict) -> list[str]:
              "| PM [deg] |", "|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
         growth = "unresolved" if r["growth_rate"] is None else f"{r['growth_rate']:+.3g} +- {r['growth_resolution']:.2g}"
-        crossing = _number(r["phase_crossover_rad_s"] / (2 * np.pi), ".0f")
+        crossing = _number(None if r["phase_crossover_rad_s"] is None else r["phase_crossover_rad_s"] / (2 * np.pi), ".0f")
         flags = (" (integrator decides)" if r["integrator_decides"] else "") + (" (**simulation disagrees**)"
                                                                                    if r["verdicts_disagree"] else "")
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}{flags} | "
@@ -209,11 +224,13 @@ def tolerances_section() -> list[str]:
                     f"({', '.join(DESIGNED)}) at both dampings.", ""]
 
 
-def write_report(out: Path, payload: dict, results: dict, loops: dict) -> Path:
-    figures = [_figure_tip(out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
-    figures += [_figure_tip(out, results, s, difference=True) for s in SCHEMES]
-    figures += [_figure_energy(out, results, d) for d in sorted({k[2] for k in results})]
-    figures += [_figure_loop(out, loops, s, d) for s in DESIGNED for d in sorted({k[2] for k in loops})]
+def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=lambda calls: [call() for call in calls]) -> Path:
+    """report.md with its figures; ``run_all`` runs the figure makers (zero-argument callables) and
+    returns their paths in order, e.g. in parallel processes."""
+    figures = run_all([functools.partial(_figure_tip, out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
+                      + [functools.partial(_figure_tip, out, results, s, difference=True) for s in SCHEMES]
+                      + [functools.partial(_figure_energy, out, results, d) for d in sorted({k[2] for k in results})]
+                      + [functools.partial(_figure_loop, out, loops, s, d) for s in DESIGNED for d in sorted({k[2] for k in loops})])
     figures = [f for f in figures if f is not None]
     lines = [
         "# Validation: the paper's controller against independent plants",
