@@ -122,7 +122,7 @@ def numerical_damping(results: dict) -> dict:
     scheme, with the shift its integrator causes; a plant outside NUMERICAL_DAMPING_BOUND (or of the
     other sign) in any scheme is flagged as numerically damped."""
     flags = {}
-    for plant in {p for p, _, _ in results if p != REFERENCE}:
+    for plant in dict.fromkeys(p for p, _, _ in results if p != REFERENCE):  # in run order
         schemes = {}
         for scheme in DESIGNED:
             mine, ref = results.get((plant, scheme, 0.0)), results.get((REFERENCE, scheme, 0.0))

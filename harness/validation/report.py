@@ -112,7 +112,8 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
         colour = PLANT_COLOURS.get(plant)
         mag.semilogx(hz, 20 * np.log10(np.maximum(np.abs(L), 1e-30)), lw=0.8, color=colour, label=plant)
         phase.semilogx(hz, np.degrees(np.angle(L)), lw=0.6, color=colour)
-        nyquist.plot(L.real, L.imag, lw=0.8, color=colour, label=plant)
+        near = np.where(np.abs(L) < 10 * NYQUIST_VIEW, L, np.nan)  # no lines through infinity at undamped resonances
+        nyquist.plot(near.real, near.imag, lw=0.8, color=colour, label=plant)
         m = loop.margins
         if np.isfinite(m.phase_crossover_rad_s):
             mag.plot(m.phase_crossover_rad_s / (2 * np.pi), -m.gain_margin_db, "o", ms=4, color=colour)
