@@ -366,12 +366,6 @@ class _RelativeDamping:
         return np.tensordot(weights, fODE2_t * self.parts - fODE2 * rate * self.parts_J, 1)
 
 
-def _rotate(v: np.ndarray, c: float, s: float) -> np.ndarray:
-    """Every (x, y) pair of v turned by the angle with cosine c and sine s."""
-    pairs = v.reshape(-1, 2)
-    return np.stack([c * pairs[:, 0] - s * pairs[:, 1], s * pairs[:, 0] + c * pairs[:, 1]], -1).ravel()
-
-
 def _ramp_fraction(spin: Spin, t: esym.Real) -> esym.Real:
     return esym.min(esym.max(t / spin.ramp_time, 0.0), 1.0)
 
@@ -443,6 +437,7 @@ class ExudynPlant:
         loads = np.stack([_transverse_load_vector(beam, elements, x)[free] for x in spec.layout.actuator_x], -1)
         self._force_acceleration = np.zeros((self._q_ref.size, loads.shape[1]))  # rotating frame, per newton
         self._force_acceleration[free] = linalg.solve(mass, loads, assume_a="pos")
+        self._force_acceleration_turned = _skew(self._q_ref.size) @ self._force_acceleration  # R(theta) a = cos a + sin J a
         self._build()
         self._solver: exu.MainSolverImplicitSecondOrder | None = None
         self._steps = 0
@@ -633,7 +628,8 @@ class ExudynPlant:
         sd = self._mbs.systemData
         theta = sd.GetODE2Coordinates()[self._hub + 2]
         acceleration = sd.GetODE2Coordinates_tt()
-        acceleration[self._beam] += _rotate(self._force_acceleration @ change, math.cos(theta), math.sin(theta))
+        turned = math.cos(theta) * self._force_acceleration + math.sin(theta) * self._force_acceleration_turned
+        acceleration[self._beam] += turned @ change
         sd.SetODE2Coordinates_tt(acceleration, exu.ConfigurationType.Current)
 
     def linearise(self) -> protocol.Linearisation:

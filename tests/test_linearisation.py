@@ -60,9 +60,10 @@ def _rotating_state(plant) -> tuple[np.ndarray, np.ndarray]:
     q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
     theta, rate = q[plant._hub + 2], v[plant._hub + 2]
     r = plant._q_ref + q[plant._beam]
-    c, s = math.cos(theta), math.sin(theta)
-    relative = v[plant._beam] - rate * (exudyn_plant._skew(r.size) @ r)
-    return exudyn_plant._rotate(r, c, -s), exudyn_plant._rotate(relative, c, -s)
+    J = exudyn_plant._skew(r.size)
+    relative = v[plant._beam] - rate * (J @ r)
+    c, s = math.cos(theta), math.sin(theta)  # R(-theta) v = cos v - sin J v on every 2-vector
+    return c * r - s * (J @ r), c * relative - s * (J @ relative)
 
 
 # Exudyn integrates the inertial model; the map is generalized-alpha on the rotating-frame model,
