@@ -346,9 +346,13 @@ class _RelativeDamping:
             return np.stack([np.stack([xx, xy], -1), np.stack([yx, yy], -1)], 1).reshape(2 * m, 2 * m)
 
         self.parts = np.stack([assemble(iso, -turn, turn, iso), assemble(p, q, q, -p), assemble(-q, p, p, q)])
-        self.J = _skew(2 * m)
-        self.parts_J = self.parts @ self.J
-        self.q_ref, self.spin = q_ref, spin
+        self.stacked = self.parts.reshape(3 * 2 * m, 2 * m)  # one product gives all three parts
+        J = _skew(2 * m)
+        self.parts_J = self.parts @ J
+        self.J_ref = J @ q_ref
+        self.swap = np.arange(2 * m) ^ 1  # J v = sign * v[swap]: (-y, x) per pair
+        self.sign = np.tile([-1.0, 1.0], m)
+        self.spin = spin
 
     def _turn(self, t: float) -> tuple[np.ndarray, float]:
         """(1, cos 2 theta, sin 2 theta) and Omega at time t."""
@@ -357,8 +361,9 @@ class _RelativeDamping:
 
     def force(self, mbs, t, itemNumber, q, q_t) -> np.ndarray:
         weights, rate = self._turn(t)
-        w = np.asarray(q_t) - rate * (self.J @ (self.q_ref + np.asarray(q)))
-        return -(weights @ (self.parts @ w))
+        q = np.asarray(q)
+        w = np.asarray(q_t) - rate * (self.J_ref + self.sign * q[self.swap])
+        return -(weights @ (self.stacked @ w).reshape(3, -1))
 
     def jacobian(self, mbs, t, itemNumber, q, q_t, fODE2, fODE2_t) -> np.ndarray:
         """d(LHS)/dq fODE2 + d(LHS)/dq' fODE2_t of the left-hand side -f."""
