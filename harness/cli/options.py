@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+import msgspec
+
 from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, PLANES, Beam, InputError, Spin, spin_from
 from plants.damping import DAMPING_MODELS, DEFAULT_DAMPING_MODEL
 
@@ -32,8 +34,9 @@ def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int = DESIG
         group.add_argument(f"--{name.replace('_', '-')}", type=float, default=value, help=f"{text} (default {value:g})")
 
 
-def add_damping_model_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--damping-model", default=DEFAULT_DAMPING_MODEL,
+def add_damping_model_argument(parser: argparse.ArgumentParser, default: str | None = DEFAULT_DAMPING_MODEL) -> None:
+    """--damping-model; default None where a study file may set it (the study's, else the default)."""
+    parser.add_argument("--damping-model", default=default,
                         help=f"material damping law, the same on every plant: {' | '.join(DAMPING_MODELS)} "
                              f"(default {DEFAULT_DAMPING_MODEL}: the ratio in every mode, as in the paper)")
 
@@ -54,3 +57,19 @@ def check_elements(value: int) -> int:
 
 def is_default_beam(beam: Beam) -> bool:
     return beam == Beam()
+
+
+def add_study_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", nargs="?", metavar="STUDY.toml",
+                        help="study file (examples in studies/): beam, spin, layout, design, plants; options override "
+                             "its single values (default: the paper's beam and controller)")
+
+
+def study_from_args(args: argparse.Namespace):
+    """The study named on the command line, validated; the default study without one."""
+    from harness.study.schema import Study, load_study
+
+    study = load_study(args.study) if args.study else Study()
+    if getattr(args, "damping_model", None) is not None:  # the command line's law replaces the study's
+        study = msgspec.structs.replace(study, damping=msgspec.structs.replace(study.damping, model=args.damping_model))
+    return study

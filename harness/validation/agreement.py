@@ -14,7 +14,7 @@ import numpy as np
 
 DAMPINGS = (0.0, 0.02)
 REFERENCE = "fe"
-DESIGNED = ("rotating", "nonrotating", "published")
+DESIGNED_SCHEMES = ("rotating", "nonrotating", "published", "scheduled")  # the schemes with a controller
 MODES = 6  # "the first six modes": 4 controlled, 2 residual
 NUMERICAL_DAMPING_BOUND = 0.25  # |sigma / sigma_FE - 1| at zeta = 0 beyond which a plant is flagged (the issue's)
 
@@ -86,13 +86,14 @@ def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
     for plant, tol in TOLERANCES.items():
         if plant not in modes or reference is None:
             continue
-        mine, ref = modes[plant][max(DAMPINGS)], reference[max(DAMPINGS)]
+        damped = max(modes[plant])  # the frequencies and damping ratios at the study's largest damping
+        mine, ref = modes[plant][damped], reference[damped]
         for k, (lam, lam_ref) in enumerate(zip(mine["lambda"][:MODES], ref["lambda"][:MODES])):
             checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / lam_ref - 1, tol["lambda"]))
-        for k, (zeta, zeta_ref) in enumerate(zip(mine["zeta"][:MODES], ref["zeta"][:MODES])):
+        for k, (zeta, zeta_ref) in enumerate(zip(mine["zeta"][:MODES], ref["zeta"][:MODES]) if damped > 0 else ()):
             checks.append(Check(plant, f"zeta_{k + 1} relative difference", zeta / zeta_ref - 1, tol["zeta"]))
-        for damping in DAMPINGS:
-            for scheme in DESIGNED:
+        for damping in sorted({d for (_, _, d) in results}):
+            for scheme in DESIGNED_SCHEMES:
                 key, ref_key = (plant, scheme, damping), (REFERENCE, scheme, damping)
                 if key not in results or ref_key not in results:
                     continue
@@ -124,7 +125,7 @@ def numerical_damping(results: dict) -> dict:
     flags = {}
     for plant in dict.fromkeys(p for p, _, _ in results if p != REFERENCE):  # in run order
         schemes = {}
-        for scheme in DESIGNED:
+        for scheme in DESIGNED_SCHEMES:
             mine, ref = results.get((plant, scheme, 0.0)), results.get((REFERENCE, scheme, 0.0))
             if mine is None or ref is None:
                 continue

@@ -11,9 +11,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.closed_loop.scenario import SCHEMES  # noqa: E402
+from harness.closed_loop.scenario import ALL_SCHEMES  # noqa: E402
 from harness.paper.residual import claim_lines  # noqa: E402
-from harness.validation.agreement import DESIGNED, MODES, REASONS, REFERENCE, TOLERANCES  # noqa: E402
+from harness.validation.agreement import DESIGNED_SCHEMES, MODES, REASONS, REFERENCE, TOLERANCES  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
@@ -78,8 +78,12 @@ def _figure_tip(out: Path, results: dict, scheme: str, *, difference: bool = Fal
 
 
 def _figure_energy(out: Path, results: dict, damping: float) -> Path:
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    for ax, scheme in zip(axes.ravel(), SCHEMES):
+    schemes = [s for s in ALL_SCHEMES if any(k[1] == s for k in results)]
+    rows = (len(schemes) + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(10, 3.25 * rows), sharex=True, squeeze=False)
+    for ax in axes.ravel()[len(schemes):]:
+        ax.set_visible(False)
+    for ax, scheme in zip(axes.ravel(), schemes):
         for (plant, s, d), r in results.items():
             if s == scheme and d == damping:
                 ax.fill_between(*envelope(r.time, np.maximum(r.residual_energy, 1e-30)), lw=0, alpha=0.6,
@@ -88,7 +92,7 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
         ax.set_title(f"R_r, scheme {scheme}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    for ax in axes[-1]:
+    for ax in axes.ravel()[max(0, len(schemes) - 2):len(schemes)]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"Residual-mode energy (modes 5-6), material damping {damping * 100:g} % "
                  f"(band: its range over each 1/{ENVELOPE_BINS} of the run)")
@@ -161,16 +165,18 @@ def _margin(value, spec: str) -> str:
 
 def modes_section(payload: dict) -> list[str]:
     """lambda and zeta of modes 1-6 per plant, from each plant's own linearisation."""
-    damped, undamped = "0.02", "0"
+    tables_of = next(iter(payload["modes"].values()), {})
+    damped = max(tables_of, key=float, default="0")  # the study's largest damping; the integrator row at zero
+    undamped = "0" if "0" in tables_of else None
     header = "| plant | quantity | " + " | ".join(f"mode {k}" for k in range(1, MODES + 1)) + " |"
     lines = [f"## Modes 1-{MODES} per plant (each plant's own linearisation, {payload['damping_model']} law)", "",
-             "zeta: the damping ratio in the continuous physics at 2 %; as integrated: the same mode in the plant's "
+             f"zeta: the damping ratio in the continuous physics at {float(damped):g}; as integrated: the same mode in the plant's "
              "one-step map; integrator: the decay rate its time stepping adds at zeta = 0 (negative: numerical "
              "damping) [1/s].", "", header, "|---|---|" + "---:|" * MODES]
     for plant, tables in payload["modes"].items():
         rows = (("lambda", tables[damped]["lambda"], ".4f"), ("zeta", tables[damped]["zeta"], ".5f"),
                 ("zeta as integrated", tables[damped]["zeta_integrated"], ".5f"),
-                ("integrator at zeta = 0 [1/s]", tables[undamped]["integrator_decay_rate"], "+.2e"))
+                *((("integrator at zeta = 0 [1/s]", tables[undamped]["integrator_decay_rate"], "+.2e"),) if undamped else ()))
         for name, values, spec in rows:
             lines.append(f"| {plant} | {name} | " + " | ".join(_number(v, spec) for v in values[:MODES]) + " |")
     return lines + [""]
@@ -222,23 +228,28 @@ def tolerances_section() -> list[str]:
         lines.append(f"| {key} | " + " | ".join(f"{TOLERANCES[p][key]:g}" for p in TOLERANCES) + f" | {REASONS[key]} |")
     lines.append(f"| growth | 1 resolution | 1 | 1 | {REASONS['growth']} |")
     return lines + ["", "The sign of the spectral abscissa must be FE's in every designed scheme "
-                    f"({', '.join(DESIGNED)}) at both dampings.", ""]
+                    f"({', '.join(DESIGNED_SCHEMES)}) at every damping.", ""]
 
 
-def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=lambda calls: [call() for call in calls]) -> Path:
+def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=lambda calls: [call() for call in calls], *,
+                 setting: str | None = None, sections: tuple[str, ...] = ()) -> Path:
     """report.md with its figures; ``run_all`` runs the figure makers (zero-argument callables) and
-    returns their paths in order, e.g. in parallel processes."""
-    figures = run_all([functools.partial(_figure_tip, out, results, s) for s in SCHEMES if any(k[1] == s for k in results)]
-                      + [functools.partial(_figure_tip, out, results, s, difference=True) for s in SCHEMES]
+    returns their paths in order, e.g. in parallel processes. ``setting`` describes the study
+    (default: the paper's), ``sections`` are the study's own markdown sections (spin-up
+    comparison, amplitude sweep), placed after the runs."""
+    schemes = [s for s in ALL_SCHEMES if any(k[1] == s for k in results)]
+    figures = run_all([functools.partial(_figure_tip, out, results, s) for s in schemes]
+                      + [functools.partial(_figure_tip, out, results, s, difference=True) for s in schemes]
                       + [functools.partial(_figure_energy, out, results, d) for d in sorted({k[2] for k in results})]
-                      + [functools.partial(_figure_loop, out, loops, s, d) for s in DESIGNED for d in sorted({k[2] for k in loops})])
+                      + [functools.partial(_figure_loop, out, loops, s, d) for s in DESIGNED_SCHEMES
+                         for d in sorted({k[2] for k in loops if k[1] == s})])
     figures = [f for f in figures if f is not None]
+    setting = setting or (f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
+                          f"({DEFAULT_TIP_LOAD:g} N released at t = 0)")
     lines = [
         "# Validation: the paper's controller against independent plants",
         "",
-        f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
-        f"({DEFAULT_TIP_LOAD:g} N released at t = 0), "
-        f"{payload['duration']:g} s per run, material damping law {payload['damping_model']} on every plant. "
+        f"{setting}, {payload['duration']:g} s per run, material damping law {payload['damping_model']} on every plant. "
         f"Plants: {', '.join(payload['frequencies'])}.",
         "",
     ]
@@ -257,6 +268,8 @@ def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=l
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
                      f"{_diverged_note(r)} | {r['tip_rms_first'] * 1e3:.4f} | "
                      f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
+    for section in sections:
+        lines += ["", section]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
     lines += ["", "Recordings: " + ", ".join(f"`rerun {p}`" for p in payload["recordings"].values()), ""]
     path = out / "report.md"

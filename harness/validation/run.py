@@ -1,5 +1,5 @@
-"""The main job's runs: every available plant x scheme x damping on the paper's beam at eta = 3,
-recorded, with the agreement checks of each plant against the full-order FE plant.
+"""The main job's runs: every available plant x scheme x damping of a study (the paper's beam at
+eta = 3 by default), recorded, with the agreement checks of each plant against the full-order FE plant.
 
 The (plant, damping) jobs are independent: each builds its plant once and resets it per scheme, in
 that order, so a job gives the same runs wherever it runs. They run in worker processes (one per
@@ -26,9 +26,7 @@ from pathlib import Path
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from harness.closed_loop.scenario import SCHEMES
-from harness.validation.agreement import DAMPINGS, MODES, agreement, numerical_damping
-from plants.damping import DEFAULT_DAMPING_MODEL
+from harness.validation.agreement import MODES, agreement, numerical_damping
 
 DEFAULT_PLANTS = ("fe", "modal", "exudyn", "mujoco")
 DURATION = 0.5  # s: about 16 periods of mode 1
@@ -53,32 +51,30 @@ class Job:
     interrupted: bool = False
 
 
-def run_job(plant_name: str, damping: float, duration: float, report=None, damping_model: str = DEFAULT_DAMPING_MODEL) -> Job:
-    """Run every scheme on one plant at one damping; ``report(result, seconds)`` after each run.
-    A Ctrl-C ends the job with what ran (the interrupted run included, marked)."""
+def run_job(plant_name: str, damping: float, duration: float, study, report=None) -> Job:
+    """Run every scheme of the study on one plant at one damping; ``report(result, seconds)`` after
+    each run. A Ctrl-C ends the job with what ran (the interrupted run included, marked)."""
     from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
-    from harness.closed_loop.scenario import Scenario
     from harness.validation.loops import loop_of
     from plants.beam import InputError
     from plants.registry import PlantUnavailable, make_plant, plant_modes
 
     job = Job(plant_name, damping)
     try:
-        base = Scenario(plant=plant_name, damping=damping, damping_model=damping_model, duration=duration)
+        base = study.scenario(plant=plant_name, damping=damping, duration=duration)
         try:
-            job.modes = plant_modes(plant_name, base.plant_spec(), MODES)
-            plant = make_plant(plant_name, base.plant_spec())  # one plant per damping, reset per scheme
+            job.modes = plant_modes(plant_name, base.plant_spec(), MODES, **base.plant_options())
+            plant = make_plant(plant_name, base.plant_spec(), **base.plant_options())  # one plant per damping, reset per scheme
         except PlantUnavailable as error:
             job.unavailable = str(error)
             return job
         except InputError as error:  # a plant that refuses the damping law (the modal plant, overdamped modes)
-            job.unavailable = f"refuses the {damping_model} law at {damping:g}: {error}"
+            job.unavailable = f"refuses the {base.damping_model} law at {damping:g}: {error}"
             return job
         try:
-            energy_design = energy_basis(Scenario())
-            for scheme in SCHEMES:
-                scenario = Scenario(plant=plant_name, scheme=scheme, damping=damping, damping_model=damping_model,
-                                    duration=duration)
+            energy_design = energy_basis(study.scenario(duration=duration))
+            for scheme in study.schemes():
+                scenario = study.scenario(plant=plant_name, scheme=scheme, damping=damping, duration=duration)
                 started = time.perf_counter()
                 result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
                 job.results.append(result)
@@ -96,17 +92,21 @@ def run_job(plant_name: str, damping: float, duration: float, report=None, dampi
 
 
 def validation(plants: list[str], duration: float, out: Path, progress=None, workers: int | None = None,
-               damping_model: str = DEFAULT_DAMPING_MODEL) -> tuple[dict, dict, dict]:
-    """Run everything with one damping law on every plant (``workers`` processes, default one per
-    core; 1: in this process), write the .rrd files and the arrays, and return the validation.json
-    payload, the runs and their loops ((plant, scheme, damping) -> RunResult, Loop)."""
+               study=None) -> tuple[dict, dict, dict]:
+    """Run everything of ``study`` (default: the paper's) with its one damping law on every plant
+    (``workers`` processes, default one per core; 1: in this process), write the .rrd files and
+    the arrays, and return the validation.json payload, the runs and their loops
+    ((plant, scheme, damping) -> RunResult, Loop)."""
     from harness.output.artifacts import save_arrays
     from harness.output.recording import write_recording
     from harness.paper.residual import residual_claim
+    from harness.study.schema import Study
 
-    jobs = [(p, d) for p in plants for d in DAMPINGS]
+    study = study or Study()
+    schemes, dampings = study.schemes(), study.damping_ratios()
+    jobs = [(p, d) for p in plants for d in dampings]
     workers = min(len(jobs), machine_cores() if workers is None else workers)
-    total = len(jobs) * len(SCHEMES)
+    total = len(jobs) * len(schemes)
     # One line per finished run; the bar below them only on a terminal (tqdm's disable=None).
     bar = tqdm(total=total, file=progress or sys.stderr, disable=True if progress is None else None, unit="run",
                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs [{elapsed}<{remaining}]")
@@ -126,17 +126,17 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
     def finished(job: Job) -> None:
         nonlocal count
         if job.unavailable is not None:
-            count += len(SCHEMES)
-            bar.update(len(SCHEMES))
+            count += len(schemes)
+            bar.update(len(schemes))
             if job.plant not in said_unavailable:
                 said_unavailable.add(job.plant)
                 say(f"{job.plant}: unavailable ({job.unavailable})")
 
     with threadpool_limits(limits=1, user_api="blas"):
         if workers > 1:
-            done, interrupted = _in_workers(jobs, duration, workers, show, finished, damping_model)
+            done, interrupted = _in_workers(jobs, duration, study, workers, show, finished)
         else:
-            done, interrupted = _in_process(jobs, duration, show, finished, damping_model)
+            done, interrupted = _in_process(jobs, duration, study, show, finished)
     bar.close()
 
     runs, results, loops, unavailable, modes = [], {}, {}, {}, {}
@@ -152,9 +152,9 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
             key = (plant_name, result.scenario.scheme, damping)
             results[key], loops[key] = result, loop
             runs.append(result.summary() | loop.margins.row())
-    modes = {plant: tables for plant, tables in modes.items() if len(tables) == len(DAMPINGS)}
+    modes = {plant: tables for plant, tables in modes.items() if len(tables) == len(dampings)}
     rows = [c.row() for c in agreement(results, modes, {key: loop.margins for key, loop in loops.items()})]
-    recorded = [d for d in DAMPINGS if any(key[2] == d for key in results)]
+    recorded = [d for d in dampings if any(key[2] == d for key in results)]
     # a row that names its damping goes to that recording only
     writes = [functools.partial(write_recording, out / f"validation_zeta{d:g}.rrd", [r for k, r in results.items() if k[2] == d],
                                 agreement=[row for row in rows if row.get("damping", d) == d],
@@ -167,11 +167,13 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
     for run in runs:
         run["rrd"] = recordings[f"{run['damping']:g}"]
     return {
+        "study": study.name or "default",
+        "description": study.description,
         "duration": duration,
-        "damping_model": damping_model,
+        "damping_model": study.scenario().damping_model,
         "plants": plants,
         "unavailable": unavailable,
-        "frequencies": {plant: tables[DAMPINGS[0]]["lambda"][:4] for plant, tables in modes.items()},
+        "frequencies": {plant: tables[dampings[0]]["lambda"][:4] for plant, tables in modes.items()},
         "modes": {plant: {f"{d:g}": table for d, table in tables.items()} for plant, tables in modes.items()},
         "runs": runs,
         "agreement": rows,
@@ -212,12 +214,12 @@ def _progress_line(result, seconds: float) -> tuple:
     return s.plant, s.scheme, s.damping, seconds, result.diverged is not None
 
 
-def _in_process(jobs, duration: float, show, finished, damping_model: str) -> tuple[dict, bool]:
+def _in_process(jobs, duration: float, study, show, finished) -> tuple[dict, bool]:
     done = {}
     try:
         for plant_name, damping in jobs:
-            job = done[(plant_name, damping)] = run_job(plant_name, damping, duration, lambda r, t: show(*_progress_line(r, t)),
-                                                        damping_model)
+            job = done[(plant_name, damping)] = run_job(plant_name, damping, duration, study,
+                                                         lambda r, t: show(*_progress_line(r, t)))
             finished(job)
             if job.interrupted:
                 return done, True
@@ -248,22 +250,22 @@ def _worker_start(progress: multiprocessing.Queue) -> None:
     signal.signal(signal.SIGINT, _on_interrupt)  # an idle worker ignores Ctrl-C: no stray tracebacks
 
 
-def _worker_job(plant_name: str, damping: float, duration: float, damping_model: str) -> Job:
+def _worker_job(plant_name: str, damping: float, duration: float, study) -> Job:
     global _running, _interrupted
     _running, _interrupted = True, False
 
     try:
-        return run_job(plant_name, damping, duration, lambda r, t: _progress.put(_progress_line(r, t)), damping_model)
+        return run_job(plant_name, damping, duration, study, lambda r, t: _progress.put(_progress_line(r, t)))
     finally:
         _running = False
 
 
-def _in_workers(jobs, duration: float, workers: int, show, finished, damping_model: str) -> tuple[dict, bool]:
+def _in_workers(jobs, duration: float, study, workers: int, show, finished) -> tuple[dict, bool]:
     context = multiprocessing.get_context("fork")  # the parent's imports and caches come along
     progress = context.Queue()
     done, interrupted = {}, False
     pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start, initargs=(progress,))
-    futures = {pool.submit(_worker_job, p, d, duration, damping_model): (p, d) for p, d in jobs}
+    futures = {pool.submit(_worker_job, p, d, duration, study): (p, d) for p, d in jobs}
     pending = set(futures)
     shown = 0
 
