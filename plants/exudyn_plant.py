@@ -663,7 +663,7 @@ class ExudynPlant:
         if not change.any():
             return
         sd = self._mbs.systemData
-        theta = sd.GetODE2Coordinates()[self._hub + 2]
+        theta = 0.0 if self._hub is None else sd.GetODE2Coordinates()[self._hub + 2]  # flapwise: the rotating frame
         acceleration = sd.GetODE2Coordinates_tt()
         turned = math.cos(theta) * self._force_acceleration + math.sin(theta) * self._force_acceleration_turned
         acceleration[self._beam] += turned @ change

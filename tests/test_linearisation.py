@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import linalg
 
+from controllers.design import PLANT_MODES
 from plants import exudyn_plant
 from plants.linearisation import GeneralizedAlpha, generalized_alpha, hold, physics_period
 from plants.mujoco_plant import MuJoCoPlant, _set_relative_state
@@ -77,7 +78,8 @@ def test_exudyn_linearisation_follows_its_own_step(model):
     spec = PlantSpec(damping_ratio=0.02, damping_model=model)
     free = exudyn_plant._free(exudyn_plant.DEFAULT_ELEMENTS)
     n = free.size
-    shape = 1e-2 * mode_shape(Scenario().design_beam(), Scenario().design_spin(), 6)
+    nominal = Scenario()
+    shape = 1e-2 * mode_shape(nominal.design_beam(), nominal.design_spin(), 6, nominal.layout(), PLANT_MODES)
     states = []
     for initial, force in ((ModalDisplacement(6, 0 * shape), 0.0), (ModalDisplacement(6, shape), 2.0)):
         plant = exudyn_plant.ExudynPlant(spec)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.margins import Margins, loop_margins
-from controllers.runtime import DigitalController
+from controllers.scheduling import controller_for
 from harness.closed_loop.runner import RunResult, design_for
 from plants.protocol import Plant
 
@@ -23,7 +23,7 @@ class Loop:
 def loop_of(plant: Plant, result: RunResult) -> Loop:
     s = result.scenario
     lin = plant.linearise()
-    controller = DigitalController(design_for(s), control_period=s.control_period, delay_samples=s.delay_samples)
+    controller = controller_for(design_for(s), s.control_period, s.delay_samples)  # a schedule's: at its final spin
     margins, omega, L = loop_margins(lin.Phi, lin.Gamma * s.actuator_gain, s.sensor_gain * lin.C, controller,
                                      abscissa=result.spectral_abscissa)
     return Loop(margins, omega, L)
