@@ -15,6 +15,7 @@ from rerun.chunk import RrdReader
 
 from harness.closed_loop.runner import run_closed_loop
 from harness.closed_loop.scenario import Scenario
+from harness.output.colours import PLANT_COLOURS, plant_colour
 from harness.output import recording as rec
 from harness.output import viewer_check as vc
 from harness.output.provenance import PACKAGES, provenance
@@ -113,10 +114,10 @@ def test_each_plant_has_one_colour_in_every_panel(written):
         for view in tab.views:
             for entity, colour in view.colours.items():
                 seen.setdefault(entity.rsplit("/", 1)[1], set()).add(colour)
-    assert seen == {"fe": {rec.PLANT_COLOURS["fe"][1]}, "modal": {rec.PLANT_COLOURS["modal"][1]}}
+    assert seen == {"fe": {PLANT_COLOURS["fe"][1]}, "modal": {PLANT_COLOURS["modal"][1]}}
     overview = {e: c for v in tabs[0].views for e, c in v.colours.items()}
     assert overview == {rec.entity(kind, s, "fe"): rec.SCHEME_COLOURS[s] for kind in (rec.TIP, rec.FORCE) for s in SCHEMES}
-    everyone = [rec.plant_colour(p)[1] for p in PLANTS] + list(rec.SCHEME_COLOURS.values())
+    everyone = [plant_colour(p)[1] for p in PLANTS] + list(rec.SCHEME_COLOURS.values())
     assert len(set(everyone)) == len(everyone)  # no plant shares a colour with another plant or a scheme
 
 
@@ -157,7 +158,7 @@ def test_single_run_uses_the_same_pieces(tmp_path):
     tabs = vc.expected_tabs(path)
     assert [t.name for t in tabs] == ["overview", "nonrotating"]
     assert not any(v.name.startswith("Tip deflection minus") for v in tabs[1].views)
-    assert {c for v in tabs[1].views for c in v.colours.values()} == {rec.PLANT_COLOURS["modal"][1]}
+    assert {c for v in tabs[1].views for c in v.colours.values()} == {PLANT_COLOURS["modal"][1]}
     assert "No agreement checks in this recording." in _static(path, rec.DOCUMENT, "TextDocument:text")[0]
 
 

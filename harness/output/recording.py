@@ -22,6 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from harness.closed_loop.runner import RunResult, design_for, energy_basis
+from harness.output.colours import plant_colour
 from harness.output.provenance import provenance
 from harness.validation.agreement import REFERENCE
 
@@ -37,11 +38,6 @@ BEAM_FRAME_RATE = 1e3  # Hz
 BEAM_DISPLAY_DEFLECTION = 0.12  # the largest deflection is drawn this fraction of the beam length
 FLOOR_DB = -160.0  # energies below this (round-off) are drawn at it, so an exact zero stays on the axis
 
-# One colour per plant in every panel, readable on the viewer's light and dark themes and far
-# from its greys (Tableau 10); plants not named here take the spare colours in registry order.
-PLANT_COLOURS = {"fe": ("blue", (31, 119, 180)), "modal": ("orange", (255, 127, 14)),
-                 "exudyn": ("green", (44, 160, 44)), "mujoco": ("red", (214, 39, 40))}
-SPARE_COLOURS = (("purple", (148, 103, 189)), ("olive", (188, 189, 34)), ("pink", (227, 119, 194)))
 # The overview draws one plant, so there colour tells the scheme (none of the plant colours)
 SCHEME_COLOURS = {"rotating": (23, 190, 207), "nonrotating": (148, 103, 189), "published": (227, 119, 194),
                   "off": (140, 86, 75)}
@@ -64,17 +60,6 @@ def entity(kind: str, scheme: str, plant: str) -> str:
 
 def observer_entity(scheme: str, mode: int, plant: str) -> str:
     return entity(f"{OBSERVER}/mode{mode}", scheme, plant)
-
-
-def plant_colour(plant: str) -> tuple[str, tuple[int, int, int]]:
-    """(name, RGB) of a plant, the same in every panel of every recording."""
-    if plant in PLANT_COLOURS:
-        return PLANT_COLOURS[plant]
-    from plants.registry import PLANTS
-
-    others = [p for p in PLANTS if p not in PLANT_COLOURS]
-    index = others.index(plant) if plant in others else len(others)
-    return SPARE_COLOURS[index % len(SPARE_COLOURS)]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,6 +23,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from harness.output.colours import plant_rgb  # noqa: E402
+
 THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossing amplitude is reported
 # departures from the FE plant against the start amplitude: every scheme's tip RMS and, for the
 # open loop, the mode-1 frequency and the tip force holding the start (geometric stiffening)
@@ -398,7 +400,8 @@ def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:
                           and r[metric] is not None]
                 if series:
                     ax.plot([r["amplitude"] for r in series], [max(abs(r[metric]) * 100, 1e-4) for r in series], marker="o",
-                            label=f"{plant} {scheme}" if len(shown) > 1 else plant)
+                            label=f"{plant} {scheme}" if len(shown) > 1 else plant,
+                            color=plant_rgb(plant) if len(shown) == 1 else None)  # one plant per line: its colour
         for level in THRESHOLDS:
             ax.axhline(level * 100, color="grey", ls="--", lw=0.8)
         ax.set_xscale("log")

@@ -12,12 +12,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from harness.closed_loop.scenario import ALL_SCHEMES  # noqa: E402
+from harness.output.colours import plant_rgb  # noqa: E402
 from harness.paper.residual import claim_lines  # noqa: E402
 from harness.validation.agreement import DESIGNED_SCHEMES, MODES, REASONS, REFERENCE, TOLERANCES  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
-PLANT_COLOURS = {"fe": "black", "modal": "tab:blue", "exudyn": "tab:red", "mujoco": "tab:green"}
 NYQUIST_VIEW = 3.0  # the Nyquist plot's half-width where L reaches further
 ENVELOPE_BINS = 1000  # per curve: about the figures' pixel columns
 
@@ -62,9 +62,9 @@ def _figure_tip(out: Path, results: dict, scheme: str, *, difference: bool = Fal
                 continue
             if difference:
                 n = min(len(r.tip), len(ref.tip))
-                ax.plot(r.time[:n], (r.tip[:n] - ref.tip[:n]) * 1e6, lw=0.9, color=PLANT_COLOURS.get(plant), label=f"{plant} - fe")
+                ax.plot(r.time[:n], (r.tip[:n] - ref.tip[:n]) * 1e6, lw=0.9, color=plant_rgb(plant), label=f"{plant} - fe")
             else:
-                ax.plot(r.time, r.tip * 1e3, lw=0.9, color=PLANT_COLOURS.get(plant), label=plant)
+                ax.plot(r.time, r.tip * 1e3, lw=0.9, color=plant_rgb(plant), label=plant)
         ax.set_ylabel("tip difference [um]" if difference else "tip deflection [mm]")
         ax.set_title(f"scheme {scheme}, material damping {damping * 100:g} %" + (": plant minus FE" if difference else ""))
         ax.legend(loc="upper right", fontsize=8)
@@ -87,7 +87,7 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
         for (plant, s, d), r in results.items():
             if s == scheme and d == damping:
                 ax.fill_between(*envelope(r.time, np.maximum(r.residual_energy, 1e-30)), lw=0, alpha=0.6,
-                                color=PLANT_COLOURS.get(plant), label=plant)
+                                color=plant_rgb(plant), label=plant)
         ax.set_yscale("log")
         ax.set_title(f"R_r, scheme {scheme}")
         ax.grid(alpha=0.3)
@@ -113,7 +113,7 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
     phase = fig.add_subplot(2, 2, 3, sharex=mag)
     for plant, loop in chosen.items():
         hz, L = loop.omega / (2 * np.pi), loop.response
-        colour = PLANT_COLOURS.get(plant)
+        colour = plant_rgb(plant)
         mag.semilogx(hz, 20 * np.log10(np.maximum(np.abs(L), 1e-30)), lw=0.8, color=colour, label=plant)
         phase.semilogx(hz, np.degrees(np.angle(L)), lw=0.6, color=colour)
         near = np.where(np.abs(L) < 10 * NYQUIST_VIEW, L, np.nan)  # no lines through infinity at undamped resonances
