@@ -255,11 +255,12 @@ def test_loop_margins_of_a_delayed_integrator_match_the_analytic_answer():
     (gain margin 1/(kT)) and |L| = 1 at theta = 2 asin(kT/2) (phase margin pi/2 - 3 asin(kT/2))."""
     from types import SimpleNamespace
 
-    from controllers.analysis import loop_margins
+    from controllers.margins import loop_margins
 
     T, k = 1e-3, 200.0
     # controller xi+ = y, F = -xi: H(z) = -1/z, so L = -H P = P / z
-    delay = SimpleNamespace(control_period=T, is_null=False, state_space=lambda: (np.zeros((1, 1)), np.eye(1), -np.eye(1)))
+    delay = SimpleNamespace(control_period=T, delay_samples=0, is_null=False,
+                            state_space=lambda: (np.zeros((1, 1)), np.eye(1), -np.eye(1)))
     margins, _, _ = loop_margins(np.eye(1), np.array([[k * T]]), np.eye(1), delay)
     kT = k * T
     assert margins.gain_margin_db == pytest.approx(-20 * np.log10(kT), rel=1e-9)

@@ -33,7 +33,7 @@ def regenerate(plants: list[str] | None) -> int:
     from harness.validation.run import DEFAULT_PLANTS, QUICK_DURATION, validation
 
     with tempfile.TemporaryDirectory() as tmp:
-        payload, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)
+        payload, _, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)
     if payload["interrupted"]:
         print(f"python -m harness golden: interrupted; {GOLDEN} is unchanged", file=sys.stderr)
         return 130

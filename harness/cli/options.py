@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+import msgspec
+
 from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, PLANES, Beam, InputError, Spin, spin_from
+from plants.damping import DAMPING_MODELS, DEFAULT_DAMPING_MODEL
 
 # Beam field -> help; the defaults are the Beam dataclass's own (the paper's beam).
 BEAM_OPTIONS = {
@@ -29,6 +32,13 @@ def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int = DESIG
     for name, text in BEAM_OPTIONS.items():
         value = getattr(default, name)
         group.add_argument(f"--{name.replace('_', '-')}", type=float, default=value, help=f"{text} (default {value:g})")
+
+
+def add_damping_model_argument(parser: argparse.ArgumentParser, default: str | None = DEFAULT_DAMPING_MODEL) -> None:
+    """--damping-model; default None where a study file may set it (the study's, else the default)."""
+    parser.add_argument("--damping-model", default=default,
+                        help=f"material damping law, the same on every plant: {' | '.join(DAMPING_MODELS)} "
+                             f"(default {DEFAULT_DAMPING_MODEL}: the ratio in every mode, as in the paper)")
 
 
 def beam_from_args(args: argparse.Namespace) -> Beam:
@@ -59,4 +69,7 @@ def study_from_args(args: argparse.Namespace):
     """The study named on the command line, validated; the default study without one."""
     from harness.study.schema import Study, load_study
 
-    return load_study(args.study) if args.study else Study()
+    study = load_study(args.study) if args.study else Study()
+    if getattr(args, "damping_model", None) is not None:  # the command line's law replaces the study's
+        study = msgspec.structs.replace(study, damping=msgspec.structs.replace(study.damping, model=args.damping_model))
+    return study

@@ -12,6 +12,7 @@ from controllers.design import PLANT_MODES, SCHEMES
 from controllers.scheduling import SCHEDULED
 from harness.study.schema import parse_setup
 from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
+from plants.damping import DEFAULT_DAMPING_MODEL, check_damping_model
 from plants.protocol import (DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec,
                              TipDeflection, TipLoad)
 from plants.registry import PLANTS
@@ -25,6 +26,7 @@ class Scenario:
     plant: str = "fe"
     scheme: str = "rotating"
     damping: float = 0.02  # plant material damping ratio
+    damping_model: str = DEFAULT_DAMPING_MODEL  # modal | kelvin-voigt | mass (plants.damping)
     duration: float = 0.5  # s
     initial: str = "tip-load"  # tip-load[:F] | tip-deflection:D[L] | mode:K | impulse:NODE | rest
     eta: float = DEFAULT_ETA
@@ -49,6 +51,7 @@ class Scenario:
         if self.scheme not in ALL_SCHEMES:
             raise InputError(f"scheme must be one of {', '.join(ALL_SCHEMES)}, got {self.scheme!r}")
         _check(self.damping >= 0 and self.damping < 1, "damping", self.damping, "in [0, 1)")
+        check_damping_model(self.damping_model)
         _check(self.duration > 0, "duration", self.duration, "> 0 s")
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
         _check(self.spin_up >= 0, "spin-up time", self.spin_up, ">= 0 s")
@@ -103,7 +106,8 @@ class Scenario:
         beam = replace(nominal, bending_stiffness=nominal.EI * self.ei_factor, mass_per_length=nominal.rho_A * self.rho_a_factor,
                        axial_stiffness=nominal.EA * self.ei_factor)
         spin = replace(self.nominal_spin(), omega=self.design_spin().omega * (1 + self.spin_error))
-        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping, layout=self.layout())
+        return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping,
+                         damping_model=self.damping_model, layout=self.layout())
 
     def initial_condition(self) -> InitialCondition:
         kind, _, value = self.initial.partition(":")

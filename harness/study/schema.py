@@ -16,7 +16,7 @@
     [layout]     actuator_nodes, sensor_nodes (design-mesh nodes), or actuators, sensors (x in m)
     [design]     elements, plant_modes, controlled_modes, input_weight, weighting, observer,
                  observer_abscissa, process_noise, sensor_noise, design_damping, lqr_method, schedule_points
-    [damping]    ratio
+    [damping]    ratio; model = "modal" | "kelvin-voigt" | "mass" (plants.damping)
     [plants.fe]  elements; [plants.modal] modes, elements; [plants.exudyn] elements, physics_step;
     [plants.mujoco] segments, integrator, physics_step
     [validate]   plants, schemes, damping_ratios, initials, saturations, quick_duration
@@ -42,6 +42,7 @@ from msgspec import Meta, Struct
 from controllers.design import LQR_METHODS, OBSERVERS, SCHEMES, WEIGHTINGS
 from controllers.scheduling import SCHEDULED
 from plants.beam import PLANES, SPIN_PROFILES, Beam, InputError, Layout, spin_from
+from plants.damping import DAMPING_MODELS
 from plants.registry import PLANTS
 
 Positive = Annotated[float, Meta(gt=0)]
@@ -212,6 +213,7 @@ class PlantsTable(Table):
 
 class DampingTable(Table):
     ratio: Ratio | None = None
+    model: Literal[DAMPING_MODELS] | None = None
 
 
 class ValidateTable(Table):
@@ -286,6 +288,8 @@ class Study(Table):
             values["control_period"] = 1.0 / self.control_rate
         if self.damping.ratio is not None:
             values["damping"] = self.damping.ratio
+        if self.damping.model is not None:
+            values["damping_model"] = self.damping.model
         values |= self.spin.values(self.beam.beam())[0]
         text = self.setup().text()
         return values | ({"setup": text} if text else {})

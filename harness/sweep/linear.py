@@ -73,7 +73,8 @@ def plant_matrices(scenario: Scenario, modes: int | None = None) -> tuple[np.nda
     options = tuple(scenario.plant_options().items())  # a study's discretisation
     if scenario.plant == "fe":
         fe, planar = _fe_model(scenario.setup, options, scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
-        damping, layout = damping_matrix(fe, zeta=scenario.damping, modes=planar), scenario.plant_spec().layout
+        damping = damping_matrix(fe, zeta=scenario.damping, model=scenario.damping_model, modes=planar)
+        layout = scenario.plant_spec().layout
         if modes is None:
             return fe_state_space(fe, damping, layout)
         return fe_reduced_state_space(fe, damping, layout, modes, planar)

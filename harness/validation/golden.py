@@ -19,7 +19,8 @@ from pathlib import Path
 
 GOLDEN = Path(__file__).resolve().parents[2] / "tests" / "golden" / "validate_quick.json"
 SPREAD = GOLDEN.with_name("spread.json")
-RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable")
+RUN_KEYS = ("tip_rms_first", "tip_rms_last", "peak_force", "controlled_energy_last", "residual_energy_last", "stable",
+            "spectral_abscissa", "physics_abscissa")
 
 # The distinct OpenBLAS kernels an x86-64 CPU with AVX-512 runs (numpy, scipy and slycot each
 # bundle a DYNAMIC_ARCH OpenBLAS; OPENBLAS_CORETYPE picks the kernel: Zen runs Haswell's, Core2
@@ -34,8 +35,9 @@ MARGIN = 10.0
 ROUND_OFF = 1e-13
 # Absolute floors: values below these are round-off (e.g. residual energy with no control); the
 # relative spread of a value is measured against max(|value|, floor).
+# The abscissae are log|z| / T of eigenvalues: round-off ~1e-15 in |z| is ~2e-11 1/s at 20 kHz.
 ABSOLUTE = {"tip_rms_first": 1e-13, "tip_rms_last": 1e-13, "peak_force": 1e-9, "controlled_energy_last": 1e-20,
-            "residual_energy_last": 1e-22, "lambda": 1e-12}
+            "residual_energy_last": 1e-22, "lambda": 1e-12, "spectral_abscissa": 1e-8, "physics_abscissa": 1e-8}
 
 
 def golden_values(payload: dict) -> dict:
@@ -76,7 +78,7 @@ def measure_spread(samples: dict[str, dict]) -> dict:
             if name not in sample:
                 raise ValueError(f"{name}: not in the run of {label}")
             other = sample[name][2]
-            if isinstance(value, bool):
+            if isinstance(value, bool) or value is None or other is None:
                 entry["flips"] += other != value
                 continue
             moved = abs(other - value)
@@ -105,7 +107,7 @@ def compare(golden: dict, payload: dict, spread: dict) -> list[str]:
             moved.append(f"{name}: not computed now (plant unavailable, or fewer modes or runs)")
             continue
         new = now[name][2]
-        if isinstance(value, bool) or isinstance(new, bool):
+        if isinstance(value, bool) or isinstance(new, bool) or value is None or new is None:  # verdicts, "not defined"
             if new != value:
                 moved.append(f"{name}: golden {value}, now {new}")
             continue

@@ -26,7 +26,7 @@ from pathlib import Path
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from harness.validation.agreement import agreement
+from harness.validation.agreement import MODES, agreement, numerical_damping
 
 DEFAULT_PLANTS = ("fe", "modal", "exudyn", "mujoco")
 DURATION = 0.5  # s: about 16 periods of mode 1
@@ -39,13 +39,14 @@ def machine_cores() -> int:
 
 @dataclass
 class Job:
-    """One (plant, damping) job's outcome: its runs in scheme order, the plant's first frequencies
-    (from the job of the first damping), or why the plant is unavailable."""
+    """One (plant, damping) job's outcome: its runs in scheme order with their loops (margins and
+    frequency response), the plant's mode table at this damping, or why the plant is unavailable."""
 
     plant: str
     damping: float
     results: list = field(default_factory=list)  # RunResult per scheme run
-    frequencies: list[float] | None = None
+    loops: list = field(default_factory=list)  # harness.validation.loops.Loop per run
+    modes: dict | None = None
     unavailable: str | None = None
     interrupted: bool = False
 
@@ -54,18 +55,21 @@ def run_job(plant_name: str, damping: float, duration: float, study, report=None
     """Run every scheme of the study on one plant at one damping; ``report(result, seconds)`` after
     each run. A Ctrl-C ends the job with what ran (the interrupted run included, marked)."""
     from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
+    from harness.validation.loops import loop_of
+    from plants.beam import InputError
     from plants.registry import PlantUnavailable, make_plant, plant_modes
 
     job = Job(plant_name, damping)
     try:
         base = study.scenario(plant=plant_name, damping=damping, duration=duration)
         try:
-            if damping == study.damping_ratios()[0]:
-                nominal = study.scenario(plant=plant_name)
-                job.frequencies = plant_modes(plant_name, nominal.plant_spec(), 4, **modes_options(nominal))["lambda"][:4]
+            job.modes = plant_modes(plant_name, base.plant_spec(), MODES, **base.plant_options())
             plant = make_plant(plant_name, base.plant_spec(), **base.plant_options())  # one plant per damping, reset per scheme
         except PlantUnavailable as error:
             job.unavailable = str(error)
+            return job
+        except InputError as error:  # a plant that refuses the damping law (the modal plant, overdamped modes)
+            job.unavailable = f"refuses the {base.damping_model} law at {damping:g}: {error}"
             return job
         try:
             energy_design = energy_basis(study.scenario(duration=duration))
@@ -74,6 +78,7 @@ def run_job(plant_name: str, damping: float, duration: float, study, report=None
                 started = time.perf_counter()
                 result = run_closed_loop(scenario, plant=plant, design=design_for(scenario), energy_design=energy_design)
                 job.results.append(result)
+                job.loops.append(loop_of(plant, result))
                 if report is not None:
                     report(result, time.perf_counter() - started)
                 if result.interrupted:
@@ -87,12 +92,14 @@ def run_job(plant_name: str, damping: float, duration: float, study, report=None
 
 
 def validation(plants: list[str], duration: float, out: Path, progress=None, workers: int | None = None,
-               study=None) -> tuple[dict, dict]:
-    """Run everything of ``study`` (default: the paper's; ``workers`` processes, default one per
-    core; 1: in this process), write the .rrd files and the arrays, and return the
-    validation.json payload and the runs."""
+               study=None) -> tuple[dict, dict, dict]:
+    """Run everything of ``study`` (default: the paper's) with its one damping law on every plant
+    (``workers`` processes, default one per core; 1: in this process), write the .rrd files and
+    the arrays, and return the validation.json payload, the runs and their loops
+    ((plant, scheme, damping) -> RunResult, Loop)."""
     from harness.output.artifacts import save_arrays
     from harness.output.recording import write_recording
+    from harness.paper.residual import residual_claim
     from harness.study.schema import Study
 
     study = study or Study()
@@ -132,19 +139,21 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
             done, interrupted = _in_process(jobs, duration, study, show, finished)
     bar.close()
 
-    runs, results, unavailable, frequencies = [], {}, {}, {}
+    runs, results, loops, unavailable, modes = [], {}, {}, {}, {}
     for plant_name, damping in jobs:  # the serial order, whatever order the jobs finished in
         job = done.get((plant_name, damping))
         if job is None:
             continue
         if job.unavailable is not None:
             unavailable[plant_name] = job.unavailable
-        if job.frequencies is not None:
-            frequencies[plant_name] = job.frequencies
-        for result in job.results:
-            results[(plant_name, result.scenario.scheme, damping)] = result
-            runs.append(result.summary())
-    rows = [c.row() for c in agreement(results, frequencies)]
+        if job.modes is not None:
+            modes.setdefault(plant_name, {})[damping] = job.modes
+        for result, loop in zip(job.results, job.loops):
+            key = (plant_name, result.scenario.scheme, damping)
+            results[key], loops[key] = result, loop
+            runs.append(result.summary() | loop.margins.row())
+    modes = {plant: tables for plant, tables in modes.items() if len(tables) == len(dampings)}
+    rows = [c.row() for c in agreement(results, modes, {key: loop.margins for key, loop in loops.items()})]
     recorded = [d for d in dampings if any(key[2] == d for key in results)]
     # a row that names its damping goes to that recording only
     writes = [functools.partial(write_recording, out / f"validation_zeta{d:g}.rrd", [r for k, r in results.items() if k[2] == d],
@@ -161,14 +170,18 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         "study": study.name or "default",
         "description": study.description,
         "duration": duration,
+        "damping_model": study.scenario().damping_model,
         "plants": plants,
         "unavailable": unavailable,
-        "frequencies": frequencies,
+        "frequencies": {plant: tables[dampings[0]]["lambda"][:4] for plant, tables in modes.items()},
+        "modes": {plant: {f"{d:g}": table for d, table in tables.items()} for plant, tables in modes.items()},
         "runs": runs,
         "agreement": rows,
+        "numerical_damping": numerical_damping(results),
+        "residual_claim": residual_claim(),
         "recordings": recordings,
         "interrupted": interrupted,
-    }, results
+    }, results, loops
 
 
 _CALLS: list = []  # forked_map's callables, inherited by its forked workers
@@ -193,11 +206,6 @@ def forked_map(calls: list, workers: int) -> list:
             return list(pool.map(_call, range(len(calls))))
     finally:
         _CALLS = []
-
-
-def modes_options(scenario) -> dict:
-    """The plant options that its modes() function takes (its discretisation, not its stepping)."""
-    return {k: v for k, v in scenario.plant_options().items() if k not in ("physics_step", "integrator")}
 
 
 def _progress_line(result, seconds: float) -> tuple:
