@@ -227,7 +227,7 @@ def _group_alive(group: int) -> bool:
 MIXED = """
 name = "mixed"
 [base]
-duration = 0.02
+duration = 0.01
 [simulate]
 recordings = 0
 [simulate.grid]
