@@ -49,7 +49,7 @@ def test_values_moved_by_the_measured_spread_pass():
             now["lambda"][plant] = [lam * (1 + MEASURED[plant]["lambda"]["relative"]) for lam in lams]
         for label, run in now["runs"].items():
             for key, value in run.items():
-                if not isinstance(value, bool):
+                if not isinstance(value, bool) and value is not None:
                     run[key] = value * (1 + MEASURED[label.split("/")[0]][key]["relative"])
 
     assert moved(by_spread) == []

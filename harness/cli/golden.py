@@ -69,6 +69,10 @@ def measure(plants: list[str] | None) -> int:
                 return done.returncode if done.returncode == 130 else 1
             samples[f"{kernel}, {threads} thread{'s' * (threads > 1)}"] = golden_values(json.loads((out / "validation.json").read_text()))
             print(f"{number}/{len(environments)} OPENBLAS_CORETYPE={kernel} OPENBLAS_NUM_THREADS={threads} done", file=sys.stderr)
+    from harness.output.artifacts import output_dir
+
+    samples_file = output_dir("logs/golden-spread") / "samples.json"  # the raw values, to re-derive the spread
+    samples_file.write_text(json.dumps(samples, indent=1) + "\n")
     spread = measure_spread(samples)
     replace_file(SPREAD, json.dumps({
         "about": "largest difference of each golden value over the environments (python -m harness golden --spread); "
@@ -78,7 +82,7 @@ def measure(plants: list[str] | None) -> int:
         "spread": spread,
     }, indent=1) + "\n")
     print(spread_table(spread))
-    print(f"wrote {SPREAD}")
+    print(f"wrote {SPREAD} (the values of each environment: {samples_file})")
     return 0
 
 

@@ -64,10 +64,12 @@ def quantities(values: dict) -> dict[str, tuple[str, str, float | bool]]:
 
 
 def measure_spread(samples: dict[str, dict]) -> dict:
-    """{plant: {quantity: {"relative", "absolute", "largest_in", "flips"}}}: the largest difference of
-    each quantity between the golden values ``samples`` ({environment: values}) and the first,
-    relative to max(|value|, ABSOLUTE floor) and absolute, the environment it was seen in, and how
-    many booleans differ."""
+    """{plant: {quantity: {"relative", "absolute", "largest_in", "flips"}}} between the golden values
+    ``samples`` ({environment: values}) and the first: "absolute" is the largest move |d| of the
+    quantity, "relative" the smallest r with r |value| + floor / MARGIN >= |d| for every move (the
+    part of the spread that the quantity's ABSOLUTE floor does not cover, so that `tolerance` is at
+    least MARGIN times every measured move), "largest_in" the environment that sets r, "flips" the
+    booleans (verdicts, undefined values) that differ."""
     (_, first), *others = samples.items()
     reference, others = quantities(first), [(label, quantities(values)) for label, values in others]
     spread: dict = {}
@@ -82,7 +84,10 @@ def measure_spread(samples: dict[str, dict]) -> dict:
                 entry["flips"] += other != value
                 continue
             moved = abs(other - value)
-            relative = moved / max(abs(value), ABSOLUTE.get(quantity, 0.0))
+            beyond = max(0.0, moved - ABSOLUTE.get(quantity, 0.0) / MARGIN)
+            if beyond and not value:
+                raise ValueError(f"{name}: 0 in {next(iter(samples))} but {other} in {label}, beyond its floor: raise the floor")
+            relative = beyond / abs(value) if value else 0.0
             entry["absolute"] = max(entry["absolute"], moved)
             if relative > entry["relative"]:
                 entry["relative"], entry["largest_in"] = relative, label
@@ -124,7 +129,7 @@ def compare(golden: dict, payload: dict, spread: dict) -> list[str]:
 
 def spread_table(spread: dict) -> str:
     """The measured spread and the tolerance it gives, as a markdown table (for tests/golden/README)."""
-    lines = ["| plant | quantity | relative spread | largest in | absolute spread | relative tolerance | absolute floor |",
+    lines = ["| plant | quantity | relative spread beyond floor/10 | largest in | largest move | relative tolerance | absolute floor |",
              "|---|---|---|---|---|---|---|"]
     for plant, entries in spread.items():
         for quantity, measured in entries.items():
