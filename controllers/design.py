@@ -256,12 +256,39 @@ def design_controller(
     model = design_model(beam, design_omega, layout, plant_modes, elements, design_damping)
     check_nyquist(model.omega[:controlled], control_period)
     check_locations(model, controlled, layout)
+    return design_on_model(scheme, model, controlled, control_period=control_period, input_weight=input_weight,
+                           weighting=weighting, observer_abscissa=observer_abscissa, observer=observer,
+                           process_noise=process_noise, sensor_noise=sensor_noise, design_damping=design_damping,
+                           lqr_method=lqr_method, paper_setup=_is_paper_setup(beam, layout, elements, design_omega))
+
+
+def design_on_model(
+    scheme: str,
+    model: ModalModel,
+    controlled: int,
+    *,
+    control_period: float,
+    input_weight: float | None = None,
+    weighting: str = "kinetic",
+    observer_abscissa: float = -10.0,
+    observer: str = "placement",
+    process_noise: float | None = None,
+    sensor_noise: float | None = None,
+    design_damping: float = 0.0,
+    lqr_method: str = "scipy",
+    paper_setup: bool = False,
+) -> Design:
+    """The gains of ``scheme`` on a design model already made (and its layout checked): what
+    design_controller does after building the model, so that many layouts can share one model
+    (placement: the modes do not depend on the layout, only B and C do)."""
+    weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
+    fe, plant_modes, elements, design_omega = model.fe, model.modes, model.fe.elements, model.fe.omega
     part = model.partition(controlled)
     A, B, C = part.A_s, part.B_s, part.C_s
     notes = [
         (
             f"design model: {plant_modes} modes of the {elements}-element beam at Omega = {design_omega:.4g} rad/s "
-            f"(eta = {design_omega / beam.frequency_scale:.4g}), modal damping {design_damping:g}; "
+            f"(eta = {design_omega / fe.beam.frequency_scale:.4g}), modal damping {design_damping:g}; "
             f"controlled modes 1..{controlled}"
         ),
     ]
@@ -275,7 +302,7 @@ def design_controller(
         notes.append(
             "gains: Table 2 scheme 1 as printed (mass-normalised modes signed positive near the root, SI units)"
         )
-        if not _is_paper_setup(beam, layout, elements, design_omega):
+        if not paper_setup:
             notes.append("Table 2 belongs to the default beam, layout and mesh at eta = 3; used here as printed")
     elif scheme == "off":
         K, L = np.zeros((B.shape[1], A.shape[0])), np.zeros((A.shape[0], C.shape[0]))

@@ -20,6 +20,7 @@ COMMANDS = {
     "run": ("harness.cli.run", "one closed-loop run: a plant against a controller scheme, recorded to .rrd"),
     "validate": ("harness.cli.validate", "the main job: every plant x scheme x damping, agreement report"),
     "sweep": ("harness.cli.sweep", "spin-rate and model-mismatch sweeps on Dask, stability maps"),
+    "place": ("harness.cli.place", "actuator and sensor placement: every candidate layout designed, closed and ranked"),
     "golden": ("harness.cli.golden", "regenerate tests/golden/ from `validate --quick` after an intended change"),
 }
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -41,9 +43,27 @@ def save_arrays(path: Path, results: list[RunResult]) -> Path:
     return path
 
 
-def write_json(path: Path, payload: dict) -> Path:
-    path.write_text(json.dumps(payload, indent=2, default=_plain) + "\n")
+@contextlib.contextmanager
+def replaced_atomically(path: Path) -> Iterator[Path]:
+    """A hidden temporary path beside ``path`` to write to; renamed onto ``path`` when the block
+    ends without error, removed otherwise: an interrupted write never leaves a torn file."""
+    path = Path(path)
+    temporary = path.with_name(f".{path.name}.tmp{path.suffix}")  # same suffix: writers that read it (savefig) agree
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def write_text(path: Path, text: str) -> Path:
+    with replaced_atomically(path) as temporary:
+        temporary.write_text(text)
     return path
+
+
+def write_json(path: Path, payload: dict) -> Path:
+    return write_text(path, json.dumps(payload, indent=2, default=_plain) + "\n")
 
 
 def _plain(value):

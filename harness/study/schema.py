@@ -20,6 +20,8 @@
     [plants.fe]  elements; [plants.modal] modes, elements; [plants.exudyn] elements, physics_step;
     [plants.mujoco] segments, integrator, physics_step
     [validate]   plants, schemes, damping_ratios, initials, saturations, quick_duration
+    [placement]  candidates: actuator_nodes, sensor_nodes (design nodes) or actuators, sensors (x in m);
+                 actuator_count, sensor_count (per layout), min_pbh_margin, plant (`place`)
 
 Any unknown key, wrong type or value out of range is one line naming the key (InputError). What
 a Scenario cannot hold as a plain value (beam, layout, design options, discretisation, a spin
@@ -223,6 +225,59 @@ class ValidateTable(Table):
     quick_duration: Positive | None = None
 
 
+class PlacementTable(Table):
+    """`place`: the candidate positions (default: every design node), how many actuators and
+    sensors a layout has, the PBH threshold and the plant the loops close around."""
+
+    actuator_nodes: tuple[Count, ...] | None = None
+    sensor_nodes: tuple[Count, ...] | None = None
+    actuators: tuple[NonNegative, ...] | None = None  # candidate x [m]
+    sensors: tuple[NonNegative, ...] | None = None
+    actuator_count: Count | None = None
+    sensor_count: Count | None = None
+    min_pbh_margin: Annotated[float, Meta(ge=0, le=1)] | None = None
+    plant: PlantName | None = None
+
+    def __post_init__(self) -> None:
+        for role in ("actuator", "sensor"):
+            nodes, positions = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
+            if nodes is not None and positions is not None:
+                raise ValueError(f"give {role}_nodes or {role}s, not both")
+            if (nodes if nodes is not None else positions) == ():
+                raise ValueError(f"at least one {role} candidate is needed")
+
+    def threshold(self) -> float:
+        from harness.placement.evaluate import MIN_PBH_MARGIN
+
+        return MIN_PBH_MARGIN if self.min_pbh_margin is None else self.min_pbh_margin
+
+    def candidates(self, layout: Layout, *, actuator_nodes=None, actuator_x=None, sensor_nodes=None, sensor_x=None,
+                   actuators: int | None = None, sensors: int | None = None):
+        """The Candidates: the given values (the command line's) where not None, else this table's,
+        else every design node of ``layout`` and one actuator and one sensor."""
+        from harness.placement.evaluate import Candidates
+
+        def positions(role: str, nodes, xs) -> tuple[float, ...]:
+            if nodes is None and xs is None:
+                nodes, xs = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
+            if xs is not None:
+                for x in xs:
+                    if not (0.0 <= x <= layout.length):
+                        raise InputError(f"{role} candidate x = {x!r} m lies outside the beam [0, {layout.length:g}] m")
+                return tuple(float(x) for x in xs)
+            last = layout.design_elements + 1
+            for node in range(1, last + 1) if nodes is None else nodes:
+                if not (isinstance(node, int) and 1 <= node <= last):
+                    raise InputError(f"{role} candidate node {node!r} is not a design-mesh node (1..{last})")
+            return tuple(layout.node_x(n) for n in (range(1, last + 1) if nodes is None else nodes))
+
+        def count(given: int | None, own: int | None) -> int:
+            return given if given is not None else (own if own is not None else 1)
+
+        return Candidates(positions("actuator", actuator_nodes, actuator_x), positions("sensor", sensor_nodes, sensor_x),
+                          count(actuators, self.actuator_count), count(sensors, self.sensor_count))
+
+
 class Setup(Table):
     """The part of a study a Scenario carries as JSON: the model, not the run."""
 
@@ -273,6 +328,7 @@ class Study(Table):
     damping: DampingTable = DampingTable()
     plants: PlantsTable = PlantsTable()
     validate: ValidateTable = ValidateTable()
+    placement: PlacementTable = PlacementTable()
 
     def setup(self) -> Setup:
         return Setup(beam=self.beam, layout=self.layout, design=self.design, plants=self.plants,
@@ -464,6 +520,8 @@ def check_study(study: Study, where: str) -> None:
         for plant in plants:
             with _Key(where, key):
                 refuse_plant(plant, study.scenario(plant=plant))
+    with _Key(where, "placement"):
+        study.placement.candidates(scenario.layout())
     integrator = study.plants.mujoco.integrator
     if integrator is not None and "mujoco" in study.plant_names():
         from plants.mujoco_plant import INTEGRATORS

@@ -1,0 +1,75 @@
+"""`python -m harness place [STUDY.toml]`: where to put the actuators and sensors.
+
+Every candidate layout (default: every design node for the actuator and for the sensor, one of
+each) is designed with the scheme and closed around the plant's linearisation; the layouts are
+ranked by the criterion (harness.placement.rank), the study's layout (the paper's: actuator at
+node 3, tip sensor) placed among them. Writes placement.md, placement.json and heat maps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from harness.cli.options import add_study_argument, study_from_args
+from plants.registry import PLANTS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_study_argument(parser)
+    for role in ("actuator", "sensor"):
+        group = parser.add_mutually_exclusive_group()
+        group.add_argument(f"--{role}-nodes", type=int, nargs="+", metavar="NODE",
+                           help=f"candidate {role} design nodes (1 = clamp; default: the study's [placement], else every node)")
+        group.add_argument(f"--{role}-positions", type=float, nargs="+", metavar="X",
+                           help=f"candidate {role} positions x [m] instead of nodes")
+        parser.add_argument(f"--{role}s", type=int, metavar="K", help=f"{role}s per layout (default: the study's, else 1)")
+    parser.add_argument("--scheme", help="rotating | nonrotating (default: the study's, else rotating)")
+    parser.add_argument("--plant", help=f"plant the loops close around: {' | '.join(PLANTS)} with a linear model "
+                                        "(default: the study's [placement] plant, else fe, the full-order FE plant)")
+    parser.add_argument("--damping", type=float, help="the plant's material damping ratio (default: the study's, else 0.02)")
+    parser.add_argument("--eta", type=float, help="spin Omega / sqrt(EI/(rho A L^4)) (default: the study's, else 3)")
+    parser.add_argument("--min-pbh", type=float, help="PBH threshold: weakest participation a layout may have "
+                                                      "(default: the study's, else 0.01; the report says why)")
+    parser.add_argument("--top", type=int, default=10, help="layouts in the printed and written table (default 10)")
+    parser.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 runs in this process)")
+    parser.add_argument("--out", default="logs/place", help="output folder (default logs/place)")
+    parser.add_argument("--json", action="store_true", help="print the JSON summary (the top layouts, the reference)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.output.artifacts import output_dir
+    from harness.placement.advisor import place
+    from harness.placement.report import payload, statement, table, write_report
+    from harness.validation.run import machine_cores
+    from plants.beam import InputError
+
+    for name in ("workers", "top"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise InputError(f"--{name} must be an integer >= 1, got {value}")
+    study = study_from_args(args)
+    section = study.placement
+    scenario = study.scenario(scheme=args.scheme, plant=args.plant or section.plant or "fe", damping=args.damping,
+                              eta=args.eta)
+    candidates = section.candidates(scenario.layout(), actuator_nodes=args.actuator_nodes,
+                                    actuator_x=args.actuator_positions, sensor_nodes=args.sensor_nodes,
+                                    sensor_x=args.sensor_positions, actuators=args.actuators, sensors=args.sensors)
+    min_pbh = section.threshold() if args.min_pbh is None else args.min_pbh
+    if not 0 <= min_pbh <= 1:
+        raise InputError(f"--min-pbh must be a participation in [0, 1], got {min_pbh!r}")
+    out = output_dir(args.out)
+    workers = machine_cores() if args.workers is None else args.workers
+    placement = place(scenario, candidates, min_pbh=min_pbh, workers=workers)
+    written = write_report(out, placement, args.top)
+    if args.json:
+        summary = payload(placement, args.top)
+        print(json.dumps({k: v for k, v in summary.items() if k != "rows"}))
+        return 0
+    print("\n".join(table(placement, placement.rows[: args.top])))
+    print()
+    print("\n".join(statement(placement)))
+    print(f"\n{placement.evaluated} layouts in {placement.wall_s:.1f} s on {workers} worker(s)", file=sys.stderr)
+    print(f"report: {written['markdown']}\nsummary: {written['json']}\nheat maps: "
+          + ", ".join(str(p) for p in written["maps"]))
+    return 0

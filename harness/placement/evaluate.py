@@ -1,0 +1,197 @@
+"""Evaluate actuator/sensor layouts: design the scheme at each layout and close it around the plant.
+
+What does not depend on the layout is made once (:class:`Problem`): the design model (its modes,
+with an input column and an output row at every candidate position: a layout's B and C are
+columns and rows of these, exactly), the plant's linearisation at the study's damping and at
+zero damping (Phi over one control period, Gamma and C with a column / row per candidate). Per
+layout (:func:`evaluate`) then only: the participations (PBH per controlled mode), the LQR and
+observer gains (controllers.design.design_on_model), the digital controller, the sampled
+closed-loop spectral abscissa at both dampings (the full plant: spillover included) and the
+margins of the loop broken at the actuator. Layouts run in chunks in forked worker processes,
+one BLAS thread each, the serial path too: results are the same bit for bit whatever the workers.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from controllers.analysis import loop_margins, sampled_abscissa, transition_poles
+from controllers.design import (CONTROLLED_MODES, MIN_PARTICIPATION, PLANT_MODES, design_model, design_on_model, check_nyquist,
+                                participation, spin_designed_at)
+from controllers.runtime import DigitalController
+from harness.closed_loop.scenario import Scenario
+from plants.beam import DESIGN_ELEMENTS, InputError, Layout
+from plants.protocol import Linearisation
+from plants.registry import make_plant
+
+SCHEMES = ("rotating", "nonrotating")  # the designed schemes: their gains depend on the layout
+# Default PBH threshold: a layout whose weakest controlled-mode participation (|phi_k(x)| over
+# the mode's peak along the beam) is below 1 % leans on a position near a node: on the paper's
+# beam that is within ~1 mm (0.1 % of L) of a node of mode 4, so a mounting error of that size
+# loses the mode, and the gains that damp it grow as 1 / participation. The report states the
+# distance for the beam at hand (node_distance).
+MIN_PBH_MARGIN = 0.01
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Candidate positions [m] of the actuators and sensors and how many of each a layout has."""
+
+    actuator_x: tuple[float, ...]
+    sensor_x: tuple[float, ...]
+    actuators: int = 1
+    sensors: int = 1
+
+    def __post_init__(self) -> None:
+        for role in ("actuator", "sensor"):
+            positions, count = getattr(self, f"{role}_x"), getattr(self, f"{role}s")
+            if not positions:
+                raise InputError(f"no {role} candidates: give at least one {role} position or node")
+            if not (isinstance(count, (int, np.integer)) and count >= 1):
+                raise InputError(f"{role} count must be an integer >= 1, got {count!r}")
+            if count > len(positions):
+                raise InputError(f"{count} {role}s asked for, but only {len(positions)} {role} candidate(s) given")
+            seen = set()
+            for x in positions:
+                if not math.isfinite(x):
+                    raise InputError(f"{role} candidate x = {x!r} m is not a finite number")
+                if x in seen:
+                    raise InputError(f"{role} candidate x = {x:g} m is given twice")
+                seen.add(x)
+
+    def layouts(self) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+        """Every (actuator indices, sensor indices): combinations, each set once, in a fixed order."""
+        acts = itertools.combinations(range(len(self.actuator_x)), self.actuators)
+        sens = list(itertools.combinations(range(len(self.sensor_x)), self.sensors))
+        return [(a, s) for a in acts for s in sens]
+
+
+class Problem:
+    """The layout-independent part of a placement study (made once, shared by forked workers).
+
+    ``scenario``: beam, spin, scheme, damping, control period, design options and plant (its
+    layout is the reference layout, the paper's by default); ``extra`` positions are evaluated
+    beside the candidates (the reference layout's, when it is not among them)."""
+
+    def __init__(self, scenario: Scenario, candidates: Candidates) -> None:
+        if scenario.scheme not in SCHEMES:
+            raise InputError(f"placement designs a scheme per layout: --scheme must be one of {', '.join(SCHEMES)}, "
+                             f"got {scenario.scheme!r}")
+        if scenario.spin_up:
+            raise InputError("placement needs a constant spin (the loops are linearised at one rate); "
+                             "give the study's final rate as a constant spin")
+        self.scenario, self.candidates = scenario, candidates
+        reference = scenario.layout()
+        self.reference_layout = reference
+        self.actuator_x = _with(candidates.actuator_x, reference.actuator_x)
+        self.sensor_x = _with(candidates.sensor_x, reference.sensor_x)
+        options = dict(scenario.design_options())
+        self.controlled = options.pop("controlled", CONTROLLED_MODES)
+        plant_modes = options.pop("plant_modes", PLANT_MODES)
+        elements = options.pop("elements", DESIGN_ELEMENTS)
+        self.design_options = options
+        beam = scenario.design_beam()
+        self.layout = Layout(length=beam.length, design_elements=elements, actuator_positions=self.actuator_x,
+                             sensor_positions=self.sensor_x)  # refuses a position outside the beam
+        design_omega = spin_designed_at(scenario.scheme, scenario.design_spin()).omega
+        self.model = design_model(beam, design_omega, self.layout, plant_modes, elements,
+                                  options.get("design_damping", 0.0))
+        check_nyquist(self.model.omega[: self.controlled], scenario.control_period)
+        self.actuator_share = participation(self.model, self.controlled, self.actuator_x)  # (modes, positions)
+        self.sensor_share = participation(self.model, self.controlled, self.sensor_x)
+        self.dampings = (scenario.damping, 0.0)
+        self.plants = {damping: self._linearise(damping) for damping in dict.fromkeys(self.dampings)}
+
+    def _linearise(self, damping: float) -> Linearisation:
+        spec = replace(self.scenario.plant_spec(), layout=self.layout, damping_ratio=damping)
+        plant = make_plant(self.scenario.plant, spec, **self.scenario.plant_options())
+        try:
+            lin = plant.linearise()
+        finally:
+            plant.close()
+        if lin is None:
+            raise InputError(f"the {self.scenario.plant} plant has no linear model to place on; use --plant fe or modal")
+        return lin
+
+    @property
+    def period(self) -> float:
+        return self.scenario.control_period
+
+    def index_of(self, layout: Layout) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(actuator, sensor) indices of a layout whose positions are among this problem's."""
+        return (tuple(self.actuator_x.index(x) for x in layout.actuator_x),
+                tuple(self.sensor_x.index(x) for x in layout.sensor_x))
+
+
+def _with(candidates: tuple[float, ...], extra: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(candidates) + tuple(x for x in extra if x not in candidates)
+
+
+def node_of(layout: Layout, x: float) -> int | None:
+    """Design node (paper numbering, 1 at the clamp) at x, if x is one."""
+    node = x / layout.length * layout.design_elements + 1
+    return int(round(node)) if abs(node - round(node)) < 1e-9 else None
+
+
+def evaluate(problem: Problem, actuators: tuple[int, ...], sensors: tuple[int, ...]) -> dict:
+    """One layout's figures (indices into problem.actuator_x, sensor_x). NaN where a figure does
+    not exist: no gains for an uncontrollable or unobservable layout, no margins for a MIMO loop."""
+    act_share = problem.actuator_share[:, list(actuators)].max(axis=1)  # best actuator per mode
+    sens_share = problem.sensor_share[:, list(sensors)].max(axis=1)
+    row = {
+        "actuator_x": [problem.actuator_x[i] for i in actuators],
+        "sensor_x": [problem.sensor_x[i] for i in sensors],
+        "actuator_nodes": [node_of(problem.layout, problem.actuator_x[i]) for i in actuators],
+        "sensor_nodes": [node_of(problem.layout, problem.sensor_x[i]) for i in sensors],
+        "actuator_participation": act_share.tolist(),
+        "sensor_participation": sens_share.tolist(),
+        "pbh_margin": float(min(act_share.min(), sens_share.min())),
+        "status": "designed",
+        "added_damping": [math.nan] * problem.controlled,
+        "min_added_damping": math.nan,
+        "abscissa": math.nan,  # at the study's damping [1/s]
+        "abscissa_undamped": math.nan,
+        "margins": {},
+    }
+    for role, share, lost in (("actuator", act_share, "uncontrollable"), ("sensor", sens_share, "unobservable")):
+        if share.min() < MIN_PARTICIPATION:
+            k = int(np.argmin(share))
+            row["status"] = f"{lost}: mode {k + 1} (participation {share[k]:.1e} at the {role}s)"
+            return row
+    model = replace(problem.model, B=problem.model.B[:, list(actuators)], C=problem.model.C[list(sensors)])
+    design = design_on_model(problem.scenario.scheme, model, problem.controlled, control_period=problem.period,
+                             **problem.design_options)
+    controller = DigitalController(design, problem.period, problem.scenario.delay_samples)
+    row["added_damping"] = design.added_damping.tolist()
+    row["min_added_damping"] = float(design.added_damping.min())
+    for key, damping in zip(("abscissa", "abscissa_undamped"), problem.dampings):
+        lin = problem.plants[damping]
+        row[key] = sampled_abscissa(transition_poles(lin.Phi, lin.Gamma[:, list(actuators)], lin.C[list(sensors)],
+                                                     controller), problem.period)
+    if len(actuators) == 1 and len(sensors) == 1:
+        lin = problem.plants[problem.dampings[0]]
+        margins, _, _ = loop_margins(lin.Phi, lin.Gamma[:, list(actuators)], lin.C[list(sensors)], controller)
+        row["margins"] = {"gain_margin_db": margins.gain_margin_db, "phase_margin_deg": margins.phase_margin_deg,
+                          "stability_margin": margins.stability_margin}
+    return row
+
+
+def _chunk(problem: Problem, layouts: list) -> list[dict]:
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices: one thread each, the same bits in every worker
+        return [evaluate(problem, a, s) for a, s in layouts]
+
+
+def evaluate_all(problem: Problem, layouts: list, workers: int = 1) -> list[dict]:
+    """evaluate() of every layout, in order, in up to ``workers`` forked processes."""
+    from harness.validation.run import forked_map
+
+    size = max(1, math.ceil(len(layouts) / (4 * max(1, workers))))  # a few chunks per worker evens out the load
+    chunks = [layouts[i : i + size] for i in range(0, len(layouts), size)]
+    done = forked_map([functools.partial(_chunk, problem, chunk) for chunk in chunks], workers)
+    return [row for rows in done for row in rows]
