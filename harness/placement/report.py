@@ -11,6 +11,7 @@ import numpy as np
 from harness.output.artifacts import write_json, write_text
 from harness.output.provenance import provenance
 from harness.placement.advisor import Placement
+from harness.placement.evaluate import node_of
 from harness.placement.figures import plot_maps
 from harness.placement.rank import CRITERION
 
@@ -139,7 +140,7 @@ def write_report(out: Path, placement: Placement, top: int) -> dict:
     if placement.best is not None and placement.best is not placement.reference:
         marks.append((placement.best, "#1"))
     maps = plot_maps(out, placement.rows, p.candidates.actuator_x, p.candidates.sensor_x,
-                     [row for row in _nodes(p, p.candidates.actuator_x)], _nodes(p, p.candidates.sensor_x),
+                     [node_of(p.layout, x) for x in p.candidates.actuator_x], [node_of(p.layout, x) for x in p.candidates.sensor_x],
                      p.layout.length, marks)
     lines = ["# Actuator and sensor placement", "", *setting(placement), "", *[f"**{line}**" for line in statement(placement)],
              "", f"## The best {min(top, placement.admissible)} layouts", "", *table(placement, placement.rows[:top]), "",
@@ -156,8 +157,3 @@ def write_report(out: Path, placement: Placement, top: int) -> dict:
     js = write_json(out / "placement.json", payload(placement, top))
     return {"markdown": md, "json": js, "maps": maps}
 
-
-def _nodes(problem, xs) -> list:
-    from harness.placement.evaluate import node_of
-
-    return [node_of(problem.layout, x) for x in xs]
