@@ -165,8 +165,14 @@ def evaluate(problem: Problem, actuators: tuple[int, ...], sensors: tuple[int, .
             row["status"] = f"{lost}: mode {k + 1} (participation {share[k]:.1e} at the {role}s)"
             return row
     model = replace(problem.model, B=problem.model.B[:, list(actuators)], C=problem.model.C[list(sensors)])
-    design = design_on_model(problem.scenario.scheme, model, problem.controlled, control_period=problem.period,
-                             **problem.design_options)
+    try:
+        design = design_on_model(problem.scenario.scheme, model, problem.controlled, control_period=problem.period,
+                                 **problem.design_options)
+    except InputError:  # a bad design option: the user's to fix, for every layout
+        raise
+    except (ValueError, np.linalg.LinAlgError) as error:  # e.g. a Riccati equation or a pole placement without a solution
+        row["status"] = f"design failed: {' '.join(str(error).split())}"
+        return row
     controller = DigitalController(design, problem.period, problem.scenario.delay_samples)
     row["added_damping"] = design.added_damping.tolist()
     row["min_added_damping"] = float(design.added_damping.min())

@@ -16,6 +16,9 @@ from harness.placement.figures import plot_maps
 from harness.placement.rank import CRITERION
 
 
+MARGINS = (("gain_margin_db", "gain", "dB"), ("phase_margin_deg", "phase", "deg"))
+
+
 def where(row: dict, role: str, length: float) -> str:
     """"node 3 (x/L 0.1667)" per position, comma-separated."""
     parts = []
@@ -72,13 +75,15 @@ def statement(placement: Placement) -> list[str]:
         lines.append("no candidate layout is admissible: " + CRITERION)
         return lines
     g = placement.gains()
+    rm, bm = ref["margins"], best["margins"]
     lines.append(
         f"the best layout (actuator {where(best, 'actuator', length)}, sensor {where(best, 'sensor', length)}) gains "
         f"{_num(g['min_added_damping'], '+.4g')} of smallest added damping ratio ({_num(ref['min_added_damping'], '.4g')} -> "
         f"{best['min_added_damping']:.4g}), abscissa {_num(g['abscissa'], '+.4g')} 1/s ({_num(ref['abscissa'], '.4g')} -> "
-        f"{best['abscissa']:.4g}), undamped abscissa {_num(g['abscissa_undamped'], '+.3g')} 1/s, "
-        f"gain margin {_num(g.get('gain_margin_db', math.nan), '+.3g')} dB, "
-        f"phase margin {_num(g.get('phase_margin_deg', math.nan), '+.3g')} deg")
+        f"{best['abscissa']:.4g}), undamped abscissa {_num(g['abscissa_undamped'], '+.3g')} 1/s "
+        f"({_num(ref['abscissa_undamped'], '.3g')} -> {_num(best['abscissa_undamped'], '.3g')}); margins "
+        + ", ".join(f"{name} {_num(rm.get(key, math.nan), '.3g')} -> {_num(bm.get(key, math.nan), '.3g')} {unit}"
+                    for key, name, unit in MARGINS) + " (inf: no crossing)")
     return lines
 
 
