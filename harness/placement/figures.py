@@ -84,7 +84,8 @@ def plot_maps(out: Path, rows: list[dict], actuator_x: tuple[float, ...], sensor
                 continue
             j, i = actuator_x.index(row["actuator_x"][0]), sensor_x.index(row["sensor_x"][0])
             ax.plot(j, i, marker="s", markersize=14, markerfacecolor="none", markeredgecolor="red", markeredgewidth=2)
-            ax.annotate(label, (j, i), xytext=(6, 8), textcoords="offset points", color="red", fontsize=8, weight="bold")
+            ax.annotate(label, (j, i), xytext=(8, -14), textcoords="offset points", color="red", fontsize=8, weight="bold",
+                        annotation_clip=False)
         ax.set_xticks(range(len(actuator_x)), _labels(actuator_x, actuator_nodes, length), fontsize=7)
         ax.set_yticks(range(len(sensor_x)), _labels(sensor_x, sensor_nodes, length), fontsize=7)
         ax.set_xlabel("actuator (design node / x/L)")

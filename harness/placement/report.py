@@ -98,10 +98,10 @@ def setting(placement: Placement) -> list[str]:
         f"{len(c.sensor_x)} sensor positions, {c.actuators} actuator(s) and {c.sensors} sensor(s) per layout: "
         f"{placement.evaluated} layouts, {placement.admissible} admissible",
         f"- criterion: {CRITERION}",
-        f"- PBH threshold {placement.min_pbh:g} of a mode's peak amplitude: a position this close to a node of a "
-        f"controlled mode falls below it within {node_distance(placement) * 1e3:.3g} mm of the node "
-        f"({node_distance(placement) / p.layout.length:.2%} of the length), the size of a mounting error that would lose "
-        "the mode; the gains that damp a mode grow as 1 / participation",
+        f"- PBH threshold {placement.min_pbh:g} of a mode's peak amplitude: positions within "
+        f"{node_distance(placement) * 1e3:.3g} mm ({node_distance(placement) / p.layout.length:.2%} of the length) of a "
+        "node of a controlled mode fall below it, so a mounting error of that size would lose the mode; the gains that "
+        "damp a mode grow as 1 / participation",
         f"- evaluated in {placement.wall_s:.1f} s on {placement.workers} worker process(es)",
     ]
 
