@@ -20,7 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from controllers.analysis import loop_margins, sampled_abscissa, transition_poles  # noqa: E402
+from controllers.analysis import sampled_abscissa, transition_poles  # noqa: E402
+from controllers.margins import loop_margins  # noqa: E402
 from controllers.runtime import DigitalController  # noqa: E402
 from controllers.design import design_controller  # noqa: E402
 from harness.closed_loop.scenario import Scenario  # noqa: E402

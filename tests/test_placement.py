@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 from controllers.design import design_controller
 from harness.cli import main
-from harness.closed_loop.runner import design_for, sampled_loop_abscissa
+from harness.closed_loop.runner import design_for, loop_abscissae
 from harness.closed_loop.scenario import Scenario
 from harness.placement.advisor import place
 from harness.placement.evaluate import Candidates, Problem, evaluate
@@ -81,7 +81,7 @@ def test_paper_layout_figures_are_the_harness_own() -> None:
     assert row["added_damping"] == pytest.approx(reference.added_damping.tolist(), rel=1e-10)
     scenario = Scenario()
     plant = make_plant("fe", scenario.plant_spec())
-    expected = sampled_loop_abscissa(scenario, plant.linearise(), DigitalController(design_for(scenario)))
+    expected = loop_abscissae(scenario, plant.linearise(), DigitalController(design_for(scenario)))[0]
     assert row["abscissa"] == pytest.approx(expected, rel=1e-9)
     assert row["abscissa"] < -5 and row["abscissa_undamped"] > 0  # README: -8.6 1/s at 2 %, +0.0039 undamped
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.cli.options import add_study_argument, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
 from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, forked_map, machine_cores, validation
 from plants.registry import PLANTS
 
@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plants", nargs="+", help=f"plants to run (default: the study's, else {' '.join(DEFAULT_PLANTS)})")
     parser.add_argument("--strict", action="store_true", help="exit 1 if any agreement check fails")
     parser.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 runs in this process)")
+    add_damping_model_argument(parser, default=None)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,12 +49,12 @@ def run(args: argparse.Namespace) -> int:
     duration = args.duration or ((study.validate.quick_duration or QUICK_DURATION) if args.quick else (study.duration or DURATION))
     out = output_dir(args.out)
     workers = machine_cores() if args.workers is None else args.workers
-    payload, results = validation(plants, duration, out, progress=sys.stderr, workers=workers, study=study)
+    payload, results, loops = validation(plants, duration, out, progress=sys.stderr, workers=workers, study=study)
     sections, extra = study_sections(study, plants, duration, out, results, progress=sys.stderr)
     payload |= extra
     write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results, run_all=lambda calls: forked_map(calls, workers), setting=setting(study),
-                          sections=sections)
+    report = write_report(out, payload, results, loops, run_all=lambda calls: forked_map(calls, workers),
+                          setting=setting(study), sections=sections)
     print(agreement_table(payload["agreement"]))
     for name, reason in payload["unavailable"].items():
         print(f"{name}: {reason}")

@@ -21,12 +21,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from controllers.analysis import loop_margins, sampled_abscissa, transition_poles
+from controllers.analysis import sampled_abscissa, transition_poles
 from controllers.design import (CONTROLLED_MODES, MIN_PARTICIPATION, PLANT_MODES, design_model, design_on_model, check_nyquist,
                                 participation, spin_designed_at)
+from controllers.margins import PlantForm, loop_margins
 from controllers.runtime import DigitalController
 from harness.closed_loop.scenario import Scenario
 from plants.beam import DESIGN_ELEMENTS, InputError, Layout
+from plants.linearisation import physics_period
 from plants.protocol import Linearisation
 from plants.registry import make_plant
 
@@ -37,6 +39,8 @@ SCHEMES = ("rotating", "nonrotating")  # the designed schemes: their gains depen
 # loses the mode, and the gains that damp it grow as 1 / participation. The report states the
 # distance for the beam at hand (node_distance).
 MIN_PBH_MARGIN = 0.01
+# the loop margins a SISO layout reports (controllers.margins.Margins fields)
+MARGINS = ("gain_margin_db", "gain_margin_down_db", "phase_margin_deg", "stability_margin")
 
 
 @dataclass(frozen=True)
@@ -107,17 +111,20 @@ class Problem:
         self.sensor_share = participation(self.model, self.controlled, self.sensor_x)
         self.dampings = (scenario.damping, 0.0)
         self.plants = {damping: self._linearise(damping) for damping in dict.fromkeys(self.dampings)}
+        lin = self.plants[scenario.damping]
+        self.plant_form = PlantForm(lin.Phi, lin.Gamma, lin.C)  # the margins' plant part, every (actuator, sensor) pair
 
     def _linearise(self, damping: float) -> Linearisation:
+        """The plant's continuous physics over one control period (its exact ZOH; for the fe and
+        modal plants what they integrate): an integrator's numerical damping must not choose the layout."""
         spec = replace(self.scenario.plant_spec(), layout=self.layout, damping_ratio=damping)
         plant = make_plant(self.scenario.plant, spec, **self.scenario.plant_options())
         try:
             lin = plant.linearise()
         finally:
             plant.close()
-        if lin is None:
-            raise InputError(f"the {self.scenario.plant} plant has no linear model to place on; use --plant fe or modal")
-        return lin
+        Phi, Gamma, C = physics_period(lin, self.period) or (lin.Phi, lin.Gamma, lin.C)
+        return Linearisation(Phi=Phi, Gamma=Gamma, C=C, exact=True)
 
     @property
     def period(self) -> float:
@@ -182,9 +189,9 @@ def evaluate(problem: Problem, actuators: tuple[int, ...], sensors: tuple[int, .
                                                      controller), problem.period)
     if len(actuators) == 1 and len(sensors) == 1:
         lin = problem.plants[problem.dampings[0]]
-        margins, _, _ = loop_margins(lin.Phi, lin.Gamma[:, list(actuators)], lin.C[list(sensors)], controller)
-        row["margins"] = {"gain_margin_db": margins.gain_margin_db, "phase_margin_deg": margins.phase_margin_deg,
-                          "stability_margin": margins.stability_margin}
+        margins, _, _ = loop_margins(lin.Phi, lin.Gamma[:, list(actuators)], lin.C[list(sensors)], controller,
+                                     abscissa=row["abscissa"], plant=problem.plant_form.pair(actuators[0], sensors[0]))
+        row["margins"] = {key: getattr(margins, key) for key in MARGINS}
     return row
 
 

@@ -8,6 +8,7 @@ p PBH margin below the threshold, u unstable at the study's damping.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -58,42 +59,52 @@ def _labels(xs: tuple[float, ...], nodes: list[int | None], length: float) -> li
 
 
 def plot_maps(out: Path, rows: list[dict], actuator_x: tuple[float, ...], sensor_x: tuple[float, ...],
-              actuator_nodes: list, sensor_nodes: list, length: float, marks: list[tuple[dict, str]]) -> list[Path]:
-    """One PNG per map of MAPS; ``marks``: (row, label) drawn on every map (the best, the reference)."""
+              actuator_nodes: list, sensor_nodes: list, length: float, marks: list[tuple[dict, str]],
+              workers: int = 1) -> list[Path]:
+    """One PNG per map of MAPS (those with a value), drawn in up to ``workers`` forked processes;
+    ``marks``: (row, label) drawn on every map (the best, the reference)."""
+    import matplotlib.pyplot  # noqa: F401  (imported once, before the workers fork)
+
+    from harness.validation.run import forked_map
+
+    calls = [functools.partial(_plot, out / f"{stem}.png", stem, rows, actuator_x, sensor_x, actuator_nodes, sensor_nodes,
+                               length, marks) for stem in MAPS]
+    return [path for path in forked_map(calls, workers) if path is not None]
+
+
+def _plot(path: Path, stem: str, rows: list[dict], actuator_x: tuple[float, ...], sensor_x: tuple[float, ...],
+          actuator_nodes: list, sensor_nodes: list, length: float, marks: list[tuple[dict, str]]) -> Path | None:
     import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
-    written = []
-    for stem, (title, value, cmap, admissible_only) in MAPS.items():
-        values, letters = grid(rows, actuator_x, sensor_x, value, admissible_only)
-        if not np.isfinite(values).any():
+    title, value, cmap, admissible_only = MAPS[stem]
+    values, letters = grid(rows, actuator_x, sensor_x, value, admissible_only)
+    if not np.isfinite(values).any():
+        return None
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.6 + 0.45 * len(actuator_x)), max(4.0, 1.2 + 0.42 * len(sensor_x))))
+    fig.subplots_adjust(left=0.15, right=0.99, bottom=0.14, top=0.93)  # fixed: a layout engine costs more than the plot
+    ax.set_facecolor("0.85")
+    norm = None
+    if stem.startswith("abscissa"):
+        norm = TwoSlopeNorm(0.0, min(np.nanmin(values), -1e-12), max(np.nanmax(values), 1e-12))
+    image = ax.imshow(np.ma.masked_invalid(values), origin="lower", cmap=cmap, norm=norm, aspect="auto")
+    fig.colorbar(image, ax=ax, shrink=0.85, pad=0.02)
+    for (i, j), letter in letters.items():
+        ax.text(j, i, letter, ha="center", va="center", fontsize=8, color="0.3")
+    for row, label in marks:
+        if len(row["actuator_x"]) != 1 or len(row["sensor_x"]) != 1 or row["actuator_x"][0] not in actuator_x \
+                or row["sensor_x"][0] not in sensor_x:
             continue
-        fig, ax = plt.subplots(figsize=(1.2 + 0.45 * len(actuator_x), 1.2 + 0.42 * len(sensor_x)), layout="constrained")
-        ax.set_facecolor("0.85")
-        norm = None
-        if stem.startswith("abscissa"):
-            low, high = np.nanmin(values), np.nanmax(values)
-            norm = TwoSlopeNorm(0.0, min(low, -1e-12), max(high, 1e-12))
-        image = ax.imshow(np.ma.masked_invalid(values), origin="lower", cmap=cmap, norm=norm, aspect="auto")
-        fig.colorbar(image, ax=ax, shrink=0.85)
-        for (i, j), letter in letters.items():
-            ax.text(j, i, letter, ha="center", va="center", fontsize=8, color="0.3")
-        for row, label in marks:
-            if len(row["actuator_x"]) != 1 or len(row["sensor_x"]) != 1 or row["actuator_x"][0] not in actuator_x \
-                    or row["sensor_x"][0] not in sensor_x:
-                continue
-            j, i = actuator_x.index(row["actuator_x"][0]), sensor_x.index(row["sensor_x"][0])
-            ax.plot(j, i, marker="s", markersize=14, markerfacecolor="none", markeredgecolor="red", markeredgewidth=2)
-            ax.annotate(label, (j, i), xytext=(8, -14), textcoords="offset points", color="red", fontsize=8, weight="bold",
-                        annotation_clip=False)
-        ax.set_xticks(range(len(actuator_x)), _labels(actuator_x, actuator_nodes, length), fontsize=7)
-        ax.set_yticks(range(len(sensor_x)), _labels(sensor_x, sensor_nodes, length), fontsize=7)
-        ax.set_xlabel("actuator (design node / x/L)")
-        ax.set_ylabel("sensor (design node / x/L)")
-        ax.set_title(title, fontsize=9)
-        path = out / f"{stem}.png"
-        with replaced_atomically(path) as temporary:
-            fig.savefig(temporary, dpi=110)
-        plt.close(fig)
-        written.append(path)
-    return written
+        j, i = actuator_x.index(row["actuator_x"][0]), sensor_x.index(row["sensor_x"][0])
+        ax.plot(j, i, marker="s", markersize=14, markerfacecolor="none", markeredgecolor="red", markeredgewidth=2)
+        ax.annotate(label, (j, i), xytext=(8, -14), textcoords="offset points", color="red", fontsize=8, weight="bold",
+                    annotation_clip=False)
+    ax.set_xticks(range(len(actuator_x)), _labels(actuator_x, actuator_nodes, length), fontsize=7)
+    ax.set_yticks(range(len(sensor_x)), _labels(sensor_x, sensor_nodes, length), fontsize=7)
+    ax.set_xlabel("actuator (design node / x/L)")
+    ax.set_ylabel("sensor (design node / x/L)")
+    ax.set_title(title, fontsize=9)
+    with replaced_atomically(path) as temporary:
+        fig.savefig(temporary, dpi=110)
+    plt.close(fig)
+    return path

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from harness.closed_loop.runner import STABILITY_MARGIN
+from controllers.analysis import STABILITY_MARGIN
 
 CRITERION = ("largest smallest-added-damping (the least damping ratio the LQR adds to a controlled mode) among layouts "
              "whose sampled closed-loop abscissa on the plant at the study's damping is negative and whose PBH margin "
@@ -62,6 +62,6 @@ def gains(best: dict, reference: dict) -> dict:
         return a - b if math.isfinite(a) and math.isfinite(b) else math.nan
 
     out = {key: diff(best[key], reference[key]) for key in ("min_added_damping", "abscissa", "abscissa_undamped", "pbh_margin")}
-    for key in best["margins"].keys() & reference["margins"].keys():
+    for key in (k for k in best["margins"] if k in reference["margins"]):
         out[key] = diff(best["margins"][key], reference["margins"][key])
     return out

@@ -16,7 +16,7 @@ from harness.placement.figures import plot_maps
 from harness.placement.rank import CRITERION
 
 
-MARGINS = (("gain_margin_db", "gain", "dB"), ("phase_margin_deg", "phase", "deg"))
+MARGINS = (("gain_margin_db", "gain", "dB"), ("gain_margin_down_db", "downward gain", "dB"), ("phase_margin_deg", "phase", "deg"))
 
 
 def where(row: dict, role: str, length: float) -> str:
@@ -46,8 +46,8 @@ def table(placement: Placement, rows: list[dict]) -> list[str]:
     length = placement.problem.layout.length
     s = placement.problem.controlled
     lines = [f"| rank | actuators | sensors | min added zeta | added zeta, modes 1..{s} | PBH margin | abscissa [1/s] | "
-             "abscissa, zeta 0 [1/s] | gain margin [dB] | phase margin [deg] |",
-             "|---:|---|---|---:|---|---:|---:|---:|---:|---:|"]
+             "abscissa, zeta 0 [1/s] | gain margin [dB] | downward [dB] | phase margin [deg] |",
+             "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
         m = row["margins"]
         lines.append(
@@ -55,7 +55,8 @@ def table(placement: Placement, rows: list[dict]) -> list[str]:
             f"{where(row, 'sensor', length)} | {_num(row['min_added_damping'], '.4g')} | "
             f"{', '.join(_num(z, '.4g') for z in row['added_damping'])} | {_num(row['pbh_margin'], '.3g')} | "
             f"{_num(row['abscissa'], '.4g')} | {_num(row['abscissa_undamped'], '.3g')} | "
-            f"{_num(m.get('gain_margin_db', math.nan), '.3g')} | {_num(m.get('phase_margin_deg', math.nan), '.3g')} |")
+            f"{_num(m.get('gain_margin_db', math.nan), '.3g')} | {_num(m.get('gain_margin_down_db', math.nan), '.3g')} | "
+            f"{_num(m.get('phase_margin_deg', math.nan), '.3g')} |")
     return lines
 
 
@@ -146,7 +147,7 @@ def write_report(out: Path, placement: Placement, top: int) -> dict:
         marks.append((placement.best, "#1"))
     maps = plot_maps(out, placement.rows, p.candidates.actuator_x, p.candidates.sensor_x,
                      [node_of(p.layout, x) for x in p.candidates.actuator_x], [node_of(p.layout, x) for x in p.candidates.sensor_x],
-                     p.layout.length, marks)
+                     p.layout.length, marks, placement.workers)
     lines = ["# Actuator and sensor placement", "", *setting(placement), "", *[f"**{line}**" for line in statement(placement)],
              "", f"## The best {min(top, placement.admissible)} layouts", "", *table(placement, placement.rows[:top]), "",
              "## The study's layout", "", *table(placement, [placement.reference | {"rank": placement.reference_rank}]), ""]

@@ -23,6 +23,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from harness.output.colours import plant_rgb  # noqa: E402
+
 THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossing amplitude is reported
 # departures from the FE plant against the start amplitude: every scheme's tip RMS and, for the
 # open loop, the mode-1 frequency and the tip force holding the start (geometric stiffening)
@@ -85,7 +87,7 @@ def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarra
     Scenarios differing only in the scheme share the plants."""
     from controllers.analysis import transition_closed_loop
     from controllers.scheduling import ScheduledController, controller_for
-    from harness.closed_loop.runner import design_for, sampled_loop_abscissa
+    from harness.closed_loop.runner import design_for, loop_abscissae
     from plants.beam import Spin
     from plants.fe_model import spd_solve
     from plants.fe_plant import FEPlant, spin_loads
@@ -109,7 +111,7 @@ def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarra
                 plants[key] = plant, column, open_lag
             plant, column, open_lag = plants[key]
             frozen = controller.frozen(float(rate)) if isinstance(controller, ScheduledController) else controller
-            abscissae.append(sampled_loop_abscissa(linear, plant.linearise(), frozen))
+            abscissae.append(loop_abscissae(linear, plant.linearise(), frozen)[0])  # FE: exact, as integrated = physics
             loop = transition_closed_loop(plant.Phi, plant.Gamma * scenario.actuator_gain, scenario.sensor_gain * plant.C, frozen)
             forced = np.zeros((loop.shape[0], 1))
             forced[: len(column)] = column
@@ -398,7 +400,8 @@ def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:
                           and r[metric] is not None]
                 if series:
                     ax.plot([r["amplitude"] for r in series], [max(abs(r[metric]) * 100, 1e-4) for r in series], marker="o",
-                            label=f"{plant} {scheme}" if len(shown) > 1 else plant)
+                            label=f"{plant} {scheme}" if len(shown) > 1 else plant,
+                            color=plant_rgb(plant) if len(shown) == 1 else None)  # one plant per line: its colour
         for level in THRESHOLDS:
             ax.axhline(level * 100, color="grey", ls="--", lw=0.8)
         ax.set_xscale("log")
