@@ -42,7 +42,7 @@ def problem(actuator_x: tuple[float, ...], sensor_x: tuple[float, ...], actuator
 
 def node_of_mode(mode: int, near: float) -> float:
     """x [m] of the node of design mode ``mode`` nearest ``near``, from the design model's shape."""
-    model = problem((L6,), (TIP,)).model
+    model = problem((L6,), (TIP,), plant="modal").model
     fe, shape = model.fe, model.shapes[:, mode - 1]
     w = np.array([fe.point_vector(x) @ shape for x in LAYOUT.field_x])
     crossings = [i for i in range(1, len(w) - 1) if w[i] * w[i + 1] < 0]
@@ -55,7 +55,7 @@ def test_a_position_at_a_node_of_a_controlled_mode_is_ranked_out(role: str) -> N
     node = node_of_mode(2, 0.78 * LAYOUT.length)  # clamped-free mode 2: a node near 0.78 L
     assert 0.7 < node < 0.85
     ok = L6 if role == "actuator" else TIP
-    p = problem((node, ok), (TIP,)) if role == "actuator" else problem((L6,), (node, ok))
+    p = problem((node, ok), (TIP,), plant="modal") if role == "actuator" else problem((L6,), (node, ok), plant="modal")
     rows = rank([evaluate(p, a, s) for a, s in p.candidates.layouts()], 0.01)
     at_node = next(r for r in rows if node in r[f"{role}_x"])
     lost = "uncontrollable" if role == "actuator" else "unobservable"
@@ -66,7 +66,7 @@ def test_a_position_at_a_node_of_a_controlled_mode_is_ranked_out(role: str) -> N
 
 def test_layouts_in_another_order_score_the_same() -> None:
     """Two actuators (and two sensors) given in either order: the same physics, the same figures."""
-    p = problem((L6, LAYOUT.node_x(5), LAYOUT.node_x(9)), (TIP, LAYOUT.node_x(11)), 2, 2)
+    p = problem((L6, LAYOUT.node_x(5), LAYOUT.node_x(9)), (TIP, LAYOUT.node_x(11)), 2, 2, plant="modal")
     one, two = evaluate(p, (0, 1), (0, 1)), evaluate(p, (1, 0), (1, 0))
     for key in ("min_added_damping", "abscissa", "abscissa_undamped", "pbh_margin"):
         assert two[key] == pytest.approx(one[key], rel=1e-9, abs=1e-12), key
@@ -129,10 +129,10 @@ def test_place_command_writes_table_maps_and_the_paper_rank(tmp_path: Path, caps
 def test_place_reads_a_study_placement_section(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     study = tmp_path / "study.toml"
     study.write_text("[layout]\nactuator_nodes = [5]\n[placement]\nactuator_nodes = [3, 5]\nsensor_nodes = [13]\n"
-                     "min_pbh_margin = 0.06\n")
+                     "min_pbh_margin = 0.06\nplant = \"modal\"\n")
     assert main(["place", str(study), "--out", str(tmp_path / "out"), "--workers", "1", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["min_pbh_margin"] == 0.06 and summary["evaluated"] == 2
+    assert summary["min_pbh_margin"] == 0.06 and summary["evaluated"] == 2 and summary["scenario"]["plant"] == "modal"
     assert summary["reference"]["actuator_nodes"] == [5] and summary["reference"]["rank"] == 1  # node 3 is below 0.06
 
 
