@@ -5,7 +5,8 @@ what the shared problem avoids), measured on a few layouts.
 
     python benches/bench_place.py [--workers N] [--naive K] [--serial]
 
-The machine's load average is printed beside: on a shared machine the wall time is an upper bound."""
+The machine's load average is printed beside: on a shared machine the wall time is an upper bound;
+--serial also gives the CPU time of the whole grid in one process (independent of the load)."""
 
 from __future__ import annotations
 
@@ -61,11 +62,12 @@ def main() -> None:
     print(f"place, default grid ({len(candidates.actuator_x)} x {len(candidates.sensor_x)} = {n} layouts): {wall:.1f} s on "
           f"{args.workers} worker(s) (goal <= {GOAL_S:g} s on 2 cores: {'ok' if wall <= GOAL_S else 'MISSED'}); "
           f"load average {load:.1f} on {os.cpu_count()} cores at the start")
-    if args.serial:
-        started = time.perf_counter()
+    if args.serial:  # its CPU time is the work itself, whatever the load: on 2 free cores the pool needs about half
+        started, cpu = time.perf_counter(), time.process_time()
         place(scenario, candidates, workers=1)
-        serial = time.perf_counter() - started
-        print(f"  in one process: {serial:.1f} s ({serial / wall:.2f} x the pool's time)")
+        serial, cpu = time.perf_counter() - started, time.process_time() - cpu
+        print(f"  in one process: {serial:.1f} s ({serial / wall:.2f} x the pool's time), {cpu:.1f} s of CPU time "
+              f"({cpu / 2:.1f} s a core on 2 cores)")
     if args.naive:  # the same layouts both ways, one BLAS thread, in this process
         designed = [r for r in found.rows if r["status"] == "designed"][: args.naive]
         problem = found.problem
