@@ -240,26 +240,18 @@ def design_controller(
     controlled: int = CONTROLLED_MODES,
     elements: int = DESIGN_ELEMENTS,
     control_period: float = DEFAULT_CONTROL_PERIOD,
-    input_weight: float | None = None,
-    weighting: str = "kinetic",
-    observer_abscissa: float = -10.0,
-    observer: str = "placement",
-    process_noise: float | None = None,
-    sensor_noise: float | None = None,
     design_damping: float = 0.0,
-    lqr_method: str = "scipy",
+    **gains,
 ) -> Design:
-    """Design the observer-controller of ``scheme`` for the first ``controlled`` of ``plant_modes`` modes."""
-    weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
-    _check_options(scheme, observer, plant_modes, controlled, design_damping, weight)
+    """Design the observer-controller of ``scheme`` for the first ``controlled`` of ``plant_modes``
+    modes; ``gains``: design_on_model's options (input_weight, weighting, observer, ...)."""
+    _check_model(scheme, plant_modes, controlled, design_damping)
     design_omega = spin_designed_at(scheme, spin).omega
     model = design_model(beam, design_omega, layout, plant_modes, elements, design_damping)
     check_nyquist(model.omega[:controlled], control_period)
     check_locations(model, controlled, layout)
-    return design_on_model(scheme, model, controlled, control_period=control_period, input_weight=input_weight,
-                           weighting=weighting, observer_abscissa=observer_abscissa, observer=observer,
-                           process_noise=process_noise, sensor_noise=sensor_noise, design_damping=design_damping,
-                           lqr_method=lqr_method, paper_setup=_is_paper_setup(beam, layout, elements, design_omega))
+    return design_on_model(scheme, model, controlled, control_period=control_period, design_damping=design_damping,
+                           paper_setup=_is_paper_setup(beam, layout, elements, design_omega), **gains)
 
 
 def design_on_model(
@@ -282,6 +274,7 @@ def design_on_model(
     design_controller does after building the model, so that many layouts can share one model
     (placement: the modes do not depend on the layout, only B and C do)."""
     weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
+    _check_gains(scheme, observer, weight)
     fe, plant_modes, elements, design_omega = model.fe, model.modes, model.fe.elements, model.fe.omega
     part = model.partition(controlled)
     A, B, C = part.A_s, part.B_s, part.C_s
@@ -341,13 +334,9 @@ def design_on_model(
     )
 
 
-def _check_options(
-    scheme: str, observer: str, plant_modes: int, controlled: int, design_damping: float, weight: float
-) -> None:
-    if scheme not in SCHEMES:
-        raise InputError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    if observer not in OBSERVERS:
-        raise InputError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+def _check_model(scheme: str, plant_modes: int, controlled: int, design_damping: float) -> None:
+    """What the design model is made from (before it is made)."""
+    _check_scheme(scheme)
     if not (isinstance(plant_modes, (int, np.integer)) and plant_modes >= 1):
         raise InputError(f"plant modes must be an integer >= 1, got {plant_modes!r}")
     if not (isinstance(controlled, (int, np.integer)) and 1 <= controlled <= plant_modes):
@@ -356,6 +345,17 @@ def _check_options(
         )
     if not (np.isfinite(design_damping) and 0 <= design_damping < 1):
         raise InputError(f"design damping ratio must be in [0, 1), got {design_damping!r}")
+
+
+def _check_scheme(scheme: str) -> None:
+    if scheme not in SCHEMES:
+        raise InputError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+
+
+def _check_gains(scheme: str, observer: str, weight: float) -> None:
+    _check_scheme(scheme)
+    if observer not in OBSERVERS:
+        raise InputError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
     if not (isinstance(weight, (int, float)) and np.isfinite(weight) and weight > 0):
         raise InputError(f"input weight U must be a finite number > 0, got {weight!r}")
 

@@ -139,6 +139,16 @@ class SpinTable(Table):
         return values, ()
 
 
+def _nodes_or_positions(table: Table, what: str) -> None:
+    """A layout-like table gives each role's nodes or positions, not both, and not an empty list."""
+    for role in ("actuator", "sensor"):
+        nodes, positions = getattr(table, f"{role}_nodes"), getattr(table, f"{role}s")
+        if nodes is not None and positions is not None:
+            raise ValueError(f"give {role}_nodes or {role}s, not both")
+        if (nodes if nodes is not None else positions) == ():
+            raise ValueError(f"at least one {role}{what} is needed")
+
+
 class LayoutTable(Table):
     actuator_nodes: tuple[Count, ...] | None = None
     sensor_nodes: tuple[Count, ...] | None = None
@@ -146,12 +156,7 @@ class LayoutTable(Table):
     sensors: tuple[NonNegative, ...] | None = None
 
     def __post_init__(self) -> None:
-        for role in ("actuator", "sensor"):
-            nodes, positions = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
-            if nodes is not None and positions is not None:
-                raise ValueError(f"give {role}_nodes or {role}s, not both")
-            if (nodes if nodes is not None else positions) == ():
-                raise ValueError(f"at least one {role} is needed")
+        _nodes_or_positions(self, "")
 
     def layout(self, length: float, elements: int) -> Layout:
         given = {"actuator_nodes": self.actuator_nodes, "sensor_nodes": self.sensor_nodes,
@@ -241,12 +246,7 @@ class PlacementTable(Table):
     plant: PlantName | None = None
 
     def __post_init__(self) -> None:
-        for role in ("actuator", "sensor"):
-            nodes, positions = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
-            if nodes is not None and positions is not None:
-                raise ValueError(f"give {role}_nodes or {role}s, not both")
-            if (nodes if nodes is not None else positions) == ():
-                raise ValueError(f"at least one {role} candidate is needed")
+        _nodes_or_positions(self, " candidate")
 
     def threshold(self) -> float:
         from harness.placement.evaluate import MIN_PBH_MARGIN
