@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 
-from harness.cli.options import add_study_argument, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
 from plants.registry import PLANTS
 
 
@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", help=f"plant the loops close around: {' | '.join(PLANTS)} with a linear model "
                                         "(default: the study's [placement] plant, else fe, the full-order FE plant)")
     parser.add_argument("--damping", type=float, help="the plant's material damping ratio (default: the study's, else 0.02)")
+    add_damping_model_argument(parser, default=None)
     parser.add_argument("--eta", type=float, help="spin Omega / sqrt(EI/(rho A L^4)) (default: the study's, else 3)")
     parser.add_argument("--min-pbh", type=float, help="PBH threshold: weakest participation a layout may have "
                                                       "(default: the study's, else 0.01; the report says why)")

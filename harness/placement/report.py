@@ -94,7 +94,8 @@ def setting(placement: Placement) -> list[str]:
     return [
         f"- scheme `{s.scheme}` designed per layout (LQR and observer on controlled modes 1..{p.controlled} of the "
         f"{p.model.modes}-mode design model); loops closed around the `{s.plant}` plant's linearisation, sampled at "
-        f"{1 / s.control_period:g} Hz, at the study's damping {s.damping:g} and at zero damping",
+        f"{1 / s.control_period:g} Hz (its continuous physics, exact ZOH), at the study's damping {s.damping:g} "
+        f"({s.damping_model} law) and at zero damping",
         f"- beam: eta = {s.eta:g}, length {p.layout.length:g} m; candidates: {len(c.actuator_x)} actuator x "
         f"{len(c.sensor_x)} sensor positions, {c.actuators} actuator(s) and {c.sensors} sensor(s) per layout: "
         f"{placement.evaluated} layouts, {placement.admissible} admissible",
