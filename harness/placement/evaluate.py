@@ -79,9 +79,9 @@ class Candidates:
 class Problem:
     """The layout-independent part of a placement study (made once, shared by forked workers).
 
-    ``scenario``: beam, spin, scheme, damping, control period, design options and plant (its
-    layout is the reference layout, the paper's by default); ``extra`` positions are evaluated
-    beside the candidates (the reference layout's, when it is not among them)."""
+    ``scenario``: beam, spin, scheme, damping (and its law), control period, design options and
+    plant; its layout is the reference layout (the paper's by default), whose positions get a
+    column / row beside the candidates' when they are not among them."""
 
     def __init__(self, scenario: Scenario, candidates: Candidates) -> None:
         if scenario.scheme not in SCHEMES:
