@@ -12,6 +12,7 @@ import pytest
 from scipy.optimize import brentq
 
 from controllers.design import design_controller
+from controllers.margins import loop_margins
 from harness.cli import main
 from harness.closed_loop.runner import design_for, loop_abscissae
 from harness.closed_loop.scenario import Scenario
@@ -84,6 +85,10 @@ def test_paper_layout_figures_are_the_harness_own() -> None:
     expected = loop_abscissae(scenario, plant.linearise(), DigitalController(design_for(scenario)))[0]
     assert row["abscissa"] == pytest.approx(expected, rel=1e-9)
     assert row["abscissa"] < -5 and row["abscissa_undamped"] > 0  # README: -8.6 1/s at 2 %, +0.0039 undamped
+    lin = p.plants[scenario.damping]  # the margins from the shared eigen-decomposition are the direct ones
+    direct, _, _ = loop_margins(lin.Phi, lin.Gamma[:, [0]], lin.C[[0]], DigitalController(design_for(scenario)))
+    for key, value in row["margins"].items():
+        assert value == pytest.approx(getattr(direct, key), rel=1e-9), key
 
 
 def test_the_criterion_fails_an_unstable_layout() -> None:
