@@ -65,12 +65,17 @@ class LoopResponse:
     """L(e^{j theta}) of a SISO loop, theta = omega T, through the eigen-decompositions of the
     plant's and the controller's matrices (each evaluation O(n))."""
 
-    def __init__(self, Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController) -> None:
+    def __init__(self, Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController,
+                 plant: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """``plant``: the plant's (poles, residues) where the caller has them (PlantForm.pair)."""
         if Gamma.shape[1] != 1 or C.shape[0] != 1:
             raise InputError(f"loop margins need one actuator and one sensor, got {Gamma.shape[1]} and {C.shape[0]}")
         self.period = controller.control_period
         self.null = controller.is_null
-        self.parts = [] if self.null else [_modal_form(Phi, Gamma, C), _modal_form(*controller.state_space())]
+        if not self.null:
+            self.parts = [_modal_form(Phi, Gamma, C) if plant is None else plant, _modal_form(*controller.state_space())]
+        else:
+            self.parts = []
         self.poles = np.concatenate([p[0] for p in self.parts]) if self.parts else linalg.eigvals(Phi)
 
     def __call__(self, theta: np.ndarray | float) -> np.ndarray:
@@ -86,10 +91,21 @@ class LoopResponse:
         return self(np.asarray(omega) * self.period)
 
 
+class PlantForm:
+    """Poles and residues of C (zI - A)^-1 B, sum_i r_i / (z - p_i), for every input column and
+    output row of B and C from one eigen-decomposition of A (placement: one plant, many
+    actuator/sensor pairs)."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
+        self.poles, vectors = linalg.eig(A)
+        self.left, self.right = C @ vectors, linalg.solve(vectors, B)
+
+    def pair(self, actuator: int, sensor: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.poles, self.left[sensor] * self.right[:, actuator]
+
+
 def _modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Poles and residues of C (zI - A)^-1 B: sum_i r_i / (z - p_i)."""
-    values, vectors = linalg.eig(A)
-    return values, (C @ vectors)[0] * linalg.solve(vectors, B)[:, 0]
+    return PlantForm(A, B, C).pair(0, 0)
 
 
 def loop_frequencies(poles: np.ndarray, period: float, points: int = 2000, per_pole: int = 40) -> np.ndarray:
@@ -120,11 +136,13 @@ def _roots(f, theta: np.ndarray, values: np.ndarray) -> list[float]:
 
 
 def loop_margins(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, controller: DigitalController,
-                 abscissa: float | None = None) -> tuple[Margins, np.ndarray, np.ndarray]:
+                 abscissa: float | None = None, plant: tuple[np.ndarray, np.ndarray] | None = None,
+                 ) -> tuple[Margins, np.ndarray, np.ndarray]:
     """Margins of the loop broken at the actuator (see the module docstring), with the grid
     frequencies [rad/s] and L on them (for Bode and Nyquist plots); ``abscissa``: the closed
-    loop's at k = 1 where the caller has it."""
-    response = LoopResponse(Phi, Gamma, C, controller)
+    loop's at k = 1 and ``plant``: the plant's poles and residues (PlantForm.pair), where the
+    caller has them."""
+    response = LoopResponse(Phi, Gamma, C, controller, plant)
     T = controller.control_period
     omega = loop_frequencies(response.poles, T)
     theta = omega * T

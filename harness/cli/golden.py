@@ -15,6 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from harness.output.artifacts import output_dir, write_text
 from harness.validation.golden import GOLDEN, KERNELS, SPREAD, THREADS, compare, golden_values, measure_spread, spread_table
 
 
@@ -41,7 +42,7 @@ def regenerate(plants: list[str] | None) -> int:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
         return 1
     old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else None
-    replace_file(GOLDEN, json.dumps(golden_values(payload), indent=1) + "\n")
+    write_text(GOLDEN, json.dumps(golden_values(payload), indent=1) + "\n")
     if old is not None:
         moved = compare(old, payload, json.loads(SPREAD.read_text())["spread"] if SPREAD.exists() else {})
         print("\n".join(moved) if moved else "no golden value moved")
@@ -69,12 +70,10 @@ def measure(plants: list[str] | None) -> int:
                 return done.returncode if done.returncode == 130 else 1
             samples[f"{kernel}, {threads} thread{'s' * (threads > 1)}"] = golden_values(json.loads((out / "validation.json").read_text()))
             print(f"{number}/{len(environments)} OPENBLAS_CORETYPE={kernel} OPENBLAS_NUM_THREADS={threads} done", file=sys.stderr)
-    from harness.output.artifacts import output_dir
-
     samples_file = output_dir("logs/golden-spread") / "samples.json"  # the raw values, to re-derive the spread
     samples_file.write_text(json.dumps(samples, indent=1) + "\n")
     spread = measure_spread(samples)
-    replace_file(SPREAD, json.dumps({
+    write_text(SPREAD, json.dumps({
         "about": "largest difference of each golden value over the environments (python -m harness golden --spread); "
                  "harness/validation/golden.py makes the tolerances of it",
         "environments": [{"OPENBLAS_CORETYPE": k, "OPENBLAS_NUM_THREADS": t} for k, t in environments],
@@ -84,16 +83,3 @@ def measure(plants: list[str] | None) -> int:
     print(spread_table(spread))
     print(f"wrote {SPREAD} (the values of each environment: {samples_file})")
     return 0
-
-
-def replace_file(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it over ``path`` (atomic)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w") as file:
-            file.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        os.unlink(temporary)
-        raise
