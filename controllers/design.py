@@ -39,6 +39,18 @@ LQR_METHODS = ("scipy", "slycot")
 # U = 1e-4 (E kept as 1/2 diag(I, M_modal)): on the default beam at eta = 3 scheme 1 then adds
 # 0.017 to mode 1's damping ratio, more than Table 2's gains (0.010); the literal U = 1/2 adds 2.4e-4.
 DEFAULT_INPUT_WEIGHT = 1e-4
+# LQR input weights U accepted (the state weight is O(1), modal energy): above 1e6 the Hamiltonian
+# pencil's eigenvalues sit on the imaginary axis to round-off (the Riccati solvers fail at 1e8);
+# below 1e-12 every controlled mode is already critically damped (added damping 1.0 from 1e-8 down).
+INPUT_WEIGHT_RANGE = (1e-12, 1e6)
+# Largest observer pole shift [1/s]: pole placement on the modal form misses larger ones
+# (measured: a shift of 1e3 is placed to 1e-11, 1e4 lands at -9473, 1e5 at -60, 1e6 is unstable).
+MAX_OBSERVER_SHIFT = 1e3
+DEFAULT_OBSERVER_ABSCISSA = -10.0
+# Sampled loop's poles are s = ln(z) / T: below 1 us (1 MHz, past any digital controller) the damping
+# parts of s T (~1e-4 for the residual modes at 50 us) drown in round-off and the reported real
+# parts are noise (1e285 at T = 1e-300). Above 1 s no controlled mode is below Nyquist anyway.
+MIN_CONTROL_PERIOD, MAX_CONTROL_PERIOD = 1e-6, 1.0
 PLANT_MODES = 6  # modes of the design model (the paper's 6-mode plant)
 CONTROLLED_MODES = 4  # of which the observer-controller acts on the first 4
 PAPER_INPUT_WEIGHT = 0.5  # the paper's U = 1/2 I, kept as a named variant
@@ -83,8 +95,8 @@ class Design:
 
 def check_nyquist(omega: np.ndarray, period: float) -> None:
     """Refuse a control period whose Nyquist frequency pi/T is at or below a controlled mode's."""
-    if not (np.isfinite(period) and period > 0):
-        raise InputError(f"control period must be a finite number > 0 s, got {period!r}")
+    if not (MIN_CONTROL_PERIOD <= period <= MAX_CONTROL_PERIOD):
+        raise InputError(f"control period must be a number in [{MIN_CONTROL_PERIOD:g}, {MAX_CONTROL_PERIOD:g}] s, got {period!r}")
     nyquist = np.pi / period
     too_fast = np.flatnonzero(np.asarray(omega) >= nyquist)
     if too_fast.size:
@@ -174,8 +186,8 @@ def lqr_gain(
 def shifted_poles(A: np.ndarray, abscissa: float) -> np.ndarray:
     """Observer poles: each open-loop pole moved left by |abscissa| (from Re = min(Re p, 0)), so
     every pole lies left of the abscissa and the frequencies are unchanged, as Table 2's G_e does."""
-    if not (np.isfinite(abscissa) and abscissa < 0):
-        raise InputError(f"observer abscissa must be a finite number < 0 1/s, got {abscissa!r}")
+    if not (-MAX_OBSERVER_SHIFT <= abscissa < 0):
+        raise InputError(f"observer abscissa must be a number in [-{MAX_OBSERVER_SHIFT:g}, 0) 1/s, got {abscissa!r}")
     p = linalg.eigvals(A)
     return np.minimum(p.real, 0.0) + abscissa + 1j * p.imag
 
@@ -242,7 +254,7 @@ def design_controller(
     control_period: float = DEFAULT_CONTROL_PERIOD,
     input_weight: float | None = None,
     weighting: str = "kinetic",
-    observer_abscissa: float = -10.0,
+    observer_abscissa: float | None = None,
     observer: str = "placement",
     process_noise: float | None = None,
     sensor_noise: float | None = None,
@@ -252,6 +264,7 @@ def design_controller(
     """Design the observer-controller of ``scheme`` for the first ``controlled`` of ``plant_modes`` modes."""
     weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
     _check_options(scheme, observer, plant_modes, controlled, design_damping, weight)
+    _check_observer_options(observer, observer_abscissa, process_noise, sensor_noise)
     design_omega = spin_designed_at(scheme, spin).omega
     model = design_model(beam, design_omega, layout, plant_modes, elements, design_damping)
     check_nyquist(model.omega[:controlled], control_period)
@@ -283,7 +296,8 @@ def design_controller(
         notes.append("no control: zero gains")
     else:
         K, _ = lqr_gain(A, B, state_weight(model, controlled, weighting), np.eye(B.shape[1]) * weight, lqr_method)
-        L, observer_note = _observer_gain(A, C, observer, observer_abscissa, process_noise, sensor_noise)
+        abscissa = DEFAULT_OBSERVER_ABSCISSA if observer_abscissa is None else observer_abscissa
+        L, observer_note = _observer_gain(A, C, observer, abscissa, process_noise, sensor_noise)
         weight_used = float(weight)
         chosen = (
             " (the default: scheme 1 then damps mode 1 at least as much as Table 2)" if input_weight is None else ""
@@ -329,8 +343,20 @@ def _check_options(
         )
     if not (np.isfinite(design_damping) and 0 <= design_damping < 1):
         raise InputError(f"design damping ratio must be in [0, 1), got {design_damping!r}")
-    if not (isinstance(weight, (int, float)) and np.isfinite(weight) and weight > 0):
-        raise InputError(f"input weight U must be a finite number > 0, got {weight!r}")
+    low, high = INPUT_WEIGHT_RANGE
+    if not (isinstance(weight, (int, float)) and low <= weight <= high):
+        raise InputError(f"input weight U must be a number in [{low:g}, {high:g}], got {weight!r}")
+
+
+def _check_observer_options(observer: str, abscissa: float | None, process_noise: float | None,
+                            sensor_noise: float | None) -> None:
+    """Each observer's own options only: an option the chosen observer ignores is refused."""
+    given = {"placement": {"process noise": process_noise, "sensor noise": sensor_noise},
+             "kalman": {"observer abscissa": abscissa}}[observer]
+    ignored = [name for name, value in given.items() if value is not None]
+    if ignored:
+        raise InputError(f"{' and '.join(ignored)} do{'es' * (len(ignored) == 1)} not apply to the {observer} observer; "
+                         f"{'drop it' if len(ignored) == 1 else 'drop them'} or choose the other observer")
 
 
 def _is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:

@@ -3,11 +3,25 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, replace
 
 PLANES = ("inplane", "flapwise")
 DEFAULT_ETA = 3.0  # the paper's example spin, Omega / sqrt(EI / (rho A L^4))
 DESIGN_ELEMENTS = 12  # the paper's design mesh
+# The modal analyses are dense (an N-element beam is a 6(N+1)-state eigenproblem, O(N^3)): 200
+# elements take ~30 s on one core, and the first ten modes have converged to ~1e-8 long before.
+MAX_ELEMENTS = 200
+# MuJoCo's chain: its linearisation (finite differences over every joint) and eigenproblem grow as
+# N^2..N^3 and its stable explicit step shrinks as 1/N^2, so past 200 segments a run takes hours for
+# nothing (the chain converges as 1/N^2: the default 24 segments are within 0.34 % of the FE model).
+MAX_SEGMENTS = 200
+# Root strain of the centrifugal stretch, rho A Omega^2 L (r + L/2) / EA, beyond which a spin is
+# refused: the models are small-strain (the FE plant is linearised about the unstretched beam), so
+# past it they describe no beam (steel yields at ~0.2 %). Loose on purpose: stability maps go past
+# the elastic range (eta 30 in sweeps/spin_rate.toml is 5 %), and far below the axial divergence
+# (strain ~100 %, eta ~147 for the paper's beam) where the axial modes vanish from the spectrum.
+MAX_SPIN_STRAIN = 0.1
 
 
 class InputError(ValueError):
@@ -18,6 +32,13 @@ def require_positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise InputError(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)
+
+
+def check_elements(value, what: str = "element count") -> int:
+    """An element count in 1..MAX_ELEMENTS (before anything is allocated)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 1 <= value <= MAX_ELEMENTS:
+        raise InputError(f"{what} must be an integer in 1..{MAX_ELEMENTS}, got {value!r}")
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -81,6 +102,21 @@ class Beam:
 
     def with_plane(self, plane: str) -> Beam:
         return replace(self, plane=plane)
+
+    def spin_strain(self, omega: float) -> float:
+        """Centrifugal axial strain at the root at spin omega [rad/s] (products: no overflow error)."""
+        return self.rho_A * omega * omega * self.length * (self.hub_radius + self.length / 2) / self.EA
+
+    def check_spin(self, spin: Spin) -> Spin:
+        """Refuse a spin whose highest rate stretches the beam past MAX_SPIN_STRAIN (one line)."""
+        top = spin.rate_range()[1]
+        if not self.spin_strain(top) <= MAX_SPIN_STRAIN:
+            limit = math.sqrt(MAX_SPIN_STRAIN * self.EA / (self.rho_A * self.length * (self.hub_radius + self.length / 2)))
+            raise InputError(
+                f"spin rate {top:.6g} rad/s (eta {top / self.frequency_scale:.6g}) stretches this beam by "
+                f"{self.spin_strain(top):.3g} at the root, beyond the small-strain models' limit {MAX_SPIN_STRAIN:g}: "
+                f"allowed up to {limit:.6g} rad/s (eta {limit / self.frequency_scale:.4g})")
+        return spin
 
 
 SPIN_PROFILES = ("quintic", "cycloidal", "table")  # shapes of a spin-up; ramp_time 0 is constant spin
@@ -212,13 +248,13 @@ def spin_from(beam: Beam, *, eta: float | None = None, rpm: float | None = None,
     if sum(given) > 1:
         raise InputError("give only one of --eta, --rpm, --omega")
     if rpm is not None:
-        return Spin(rpm * 2 * math.pi / 60)
+        return beam.check_spin(Spin(rpm * 2 * math.pi / 60))
     if omega is not None:
-        return Spin(omega)
+        return beam.check_spin(Spin(omega))
     value = DEFAULT_ETA if eta is None else eta
     if not (math.isfinite(value) and value >= 0):
         raise InputError(f"eta must be a finite number >= 0, got {value!r}")
-    return Spin(value * beam.frequency_scale)
+    return beam.check_spin(Spin(value * beam.frequency_scale))
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,7 @@ from exudyn.itemInterface import (
 )
 
 from plants import hermite
-from plants.beam import Beam, InputError, Spin
+from plants.beam import Beam, InputError, Spin, check_elements
 from plants.protocol import (
     Impulse,
     InitialCondition,
@@ -118,6 +118,7 @@ def _reference(beam: Beam, elements: int) -> np.ndarray:
 
 def _add_beam(mbs: exu.MainSystem, beam: Beam, elements: int, beta: float) -> tuple[list, list]:
     """Nodes and elements of the straight beam along x; Kelvin-Voigt damping beta*EI, beta*EA."""
+    check_elements(elements)  # before Exudyn allocates (it crashes on what it cannot hold)
     q0 = _reference(beam, elements).reshape(-1, 4)
     nodes = [mbs.AddNode(NodePoint2DSlope1(referenceCoordinates=list(r))) for r in q0]
     le = beam.length / elements
@@ -197,7 +198,11 @@ def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_fo
 
 
 def _solve_static(mbs: exu.MainSystem, settings: exu.SimulationSettings) -> None:
-    if not mbs.SolveStatic(settings, updateInitialValues=True):
+    try:
+        converged = mbs.SolveStatic(settings, updateInitialValues=True)
+    except RuntimeError as error:  # exu.SolverError: Newton failed outright
+        raise PlantDiverged(NAME, 0.0, f"static solve of the steady state failed: {str(error).strip()}") from None
+    if not converged:
         raise PlantDiverged(NAME, 0.0, "static solve of the steady state did not converge")
 
 
@@ -284,6 +289,9 @@ def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS) 
         raise InputError(f"count must be an integer >= 1, got {count!r}")
     beam = spec.beam
     values, axial = _eigen(beam, spec.spin.omega, elements, 0.0)
+    available = int(np.sum(axial < 0.5))
+    if count > available:
+        raise InputError(f"count must be an integer in 1..{available} (bending modes of {elements} ANCF elements), got {count!r}")
     omega_n = values[axial < 0.5][:count].imag
     zeta = np.zeros_like(omega_n)
     beta = kelvin_voigt_beta(spec, elements=elements)

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import linalg
 
 from plants import hermite
-from plants.beam import DESIGN_ELEMENTS, Beam, InputError
+from plants.beam import DESIGN_ELEMENTS, Beam, InputError, check_elements
 
 # 4-point Gauss-Legendre on [0, 1]: exact to degree 7 (P(x) N' N' is degree 6).
 _GAUSS_S, _GAUSS_W = np.polynomial.legendre.leggauss(4)
@@ -129,8 +129,7 @@ class FEModel:
 
 def assemble(beam: Beam, omega: float, elements: int = DESIGN_ELEMENTS, *, axial: bool = True) -> FEModel:
     """Assemble the rotating-beam matrices for ``elements`` equal elements."""
-    if not (isinstance(elements, (int, np.integer)) and elements >= 1):
-        raise InputError(f"element count must be an integer >= 1, got {elements!r}")
+    check_elements(elements)
     if not (np.isfinite(omega) and omega >= 0):
         raise InputError(f"spin rate must be a finite number >= 0 rad/s, got {omega!r}")
     n_nodes = elements + 1

@@ -39,7 +39,7 @@ import numpy as np
 from scipy import linalg
 
 from plants import hermite
-from plants.beam import InputError, require_positive
+from plants.beam import MAX_SEGMENTS, InputError, require_positive
 from plants.protocol import (
     Impulse,
     InitialCondition,
@@ -95,6 +95,12 @@ _FD_EPS = 1e-6  # rad, rad/s: central differences of MuJoCo's forces
 _NEWTON_TOL = 1e-12  # relative joint-angle update that ends the static solve
 
 
+def check_segments(segments) -> int:
+    if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or not 2 <= segments <= MAX_SEGMENTS:
+        raise InputError(f"segment count must be an integer in 2..{MAX_SEGMENTS}, got {segments!r}")
+    return int(segments)
+
+
 @dataclass(frozen=True)
 class Chain:
     """Geometry of the RFE chain: spring positions and rigid-body lengths from the root."""
@@ -106,8 +112,7 @@ class Chain:
 
     @classmethod
     def rfe(cls, spec: PlantSpec, segments: int) -> Chain:
-        if not (isinstance(segments, (int, np.integer)) and segments >= 2):
-            raise InputError(f"segment count must be an integer >= 2, got {segments!r}")
+        check_segments(segments)
         L = spec.beam.length
         l = L / segments
         spring_x = (np.arange(segments) + 0.5) * l
@@ -485,6 +490,7 @@ def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS) 
     """Bending frequencies of the chain from MuJoCo's prescribed-hub linearisation at
     spec.spin.omega: lambda = omega_k / sqrt(EI/(rho A L^4)), ascending; inextensible, so no
     axial modes. "zeta" holds the modal ratios of the joint damping (zeros without damping)."""
+    check_segments(segments)
     if not (isinstance(count, (int, np.integer)) and 1 <= count <= segments):
         raise InputError(f"count must be an integer in 1..{segments} (the chain's modes), got {count!r}")
     lin = build(spec, segments).linearisation

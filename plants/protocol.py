@@ -58,6 +58,7 @@ class PlantSpec:
             raise InputError(f"control period must be a finite number > 0 s, got {self.control_period!r}")
         if not (math.isfinite(self.damping_ratio) and 0 <= self.damping_ratio < 1):
             raise InputError(f"damping ratio must be in [0, 1), got {self.damping_ratio!r}")
+        self.beam.check_spin(self.spin)
 
 
 @dataclass(frozen=True)
@@ -198,9 +199,18 @@ class Plant(Protocol):
     def close(self) -> None: ...
 
 
+# Physics steps per control period at most: finer than 5 ns at the default 50 us period gains
+# nothing over round-off, and a run's work is this many plant steps per control step.
+MAX_SUBSTEPS = 10_000
+
+
 def substeps_per_period(plant: str, control_period: float, physics_step: float) -> int:
     """Integer number of physics steps in one control period (dm_control's rule), checked once."""
     ratio = control_period / physics_step
+    if not ratio <= MAX_SUBSTEPS:
+        raise InputError(f"physics step {physics_step:g} s is {ratio:.3g} steps per control period "
+                         f"{control_period:g} s; at most {MAX_SUBSTEPS} are allowed (physics step >= "
+                         f"{control_period / MAX_SUBSTEPS:g} s)")
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise InputError(

@@ -41,6 +41,11 @@ def plant_modes(name: str, spec: PlantSpec, count: int = 6, **options) -> dict:
     return _member(name, 2)(spec, count, **options)
 
 
+def plant_default(name: str, option: str):
+    """The default of one of the plant's keyword options (its constructor's, written once there)."""
+    return inspect.signature(_member(name, 1)).parameters[option].default
+
+
 def describe(name: str) -> str:
     """What the plant is, in one paragraph (its class docstring's first) with its default
     discretisation filled in, for documents that say what produced a result."""

@@ -13,6 +13,7 @@ import json
 import numpy as np
 
 from controllers.analysis import GAIN_SCHEMES
+from controllers.design import DEFAULT_OBSERVER_ABSCISSA
 from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
 from plants.protocol import DEFAULT_CONTROL_PERIOD
 
@@ -25,9 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--input-weight", type=float, help="LQR input weight U (default: the design's default, 1e-4)")
     parser.add_argument("--weighting", default="kinetic", help="LQR state weight: kinetic | total (default kinetic)")
     parser.add_argument("--observer", default="placement", help="placement | kalman (default placement)")
-    parser.add_argument(
-        "--observer-abscissa", type=float, default=-10.0, help="placement: shift of each pole [1/s] (default -10)"
-    )
+    parser.add_argument("--observer-abscissa", type=float,
+                        help=f"placement only: shift of each pole [1/s] (default {DEFAULT_OBSERVER_ABSCISSA:g})")
     parser.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
                         help=f"sampling period of the digital loop [s] (default {DEFAULT_CONTROL_PERIOD:g})")
     add_beam_arguments(parser)

@@ -7,8 +7,9 @@ import json
 
 import numpy as np
 
-from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, is_default_beam, spin_from_args
-from plants.beam import InputError
+from harness.cli.options import (add_beam_arguments, beam_from_args, check_elements, is_default_beam, refuse_inapplicable,
+                                 spin_from_args)
+from plants.beam import DESIGN_ELEMENTS, InputError
 from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
 
 PLANTS = ("fe", "exudyn", "mujoco")
@@ -16,36 +17,40 @@ PLANTS = ("fe", "exudyn", "mujoco")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(PLANTS)} (default fe)")
-    add_beam_arguments(parser)
-    parser.add_argument("--segments", type=int, default=24, help="rigid segments of the mujoco chain (default 24)")
-    parser.add_argument("--axial", action=argparse.BooleanOptionalAction, default=True, help="keep the axial DOFs (FE only; default on)")
+    add_beam_arguments(parser, elements=None)
+    parser.add_argument("--segments", type=int, help="mujoco only: rigid segments of the chain (default: the plant's, 24)")
+    parser.add_argument("--axial", action=argparse.BooleanOptionalAction, help="fe only: keep the axial DOFs (default on)")
     parser.add_argument("--count", type=int, default=10, help="bending modes to list (default 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def frequencies(args: argparse.Namespace) -> dict:
-    beam = beam_from_args(args)
-    spin = spin_from_args(beam, args)
-    check_elements(args.elements)
     if args.plant not in PLANTS:
         raise InputError(f"--plant must be one of {', '.join(PLANTS)}, got {args.plant!r}")
+    refuse_inapplicable(args.plant, "plant", {"--elements": (args.elements, ("fe", "exudyn")),
+                                              "--segments": (args.segments, ("mujoco",)),
+                                              "--axial/--no-axial": (args.axial, ("fe",))})
+    beam = beam_from_args(args)
+    spin = spin_from_args(beam, args)
+    if args.elements is not None:
+        check_elements(args.elements)
     if args.count < 1:
         raise InputError(f"--count must be an integer >= 1, got {args.count}")
     if args.plant == "fe":
         from plants.fe_model import natural_frequencies
 
-        bending, axial = natural_frequencies(beam, spin.omega, elements=args.elements, axial=args.axial, count=args.count)
-        axial_flag = args.axial
-        elements = args.elements
+        elements = DESIGN_ELEMENTS if args.elements is None else args.elements
+        axial_flag = args.axial is not False
+        bending, axial = natural_frequencies(beam, spin.omega, elements=elements, axial=axial_flag, count=args.count)
     else:
         from plants.protocol import PlantSpec
-        from plants.registry import plant_modes
+        from plants.registry import plant_default, plant_modes
 
-        options = {"elements": args.elements} if args.plant == "exudyn" else {"segments": args.segments}
-        result = plant_modes(args.plant, PlantSpec(beam=beam, spin=spin), args.count, **options)
+        name = "elements" if args.plant == "exudyn" else "segments"
+        elements = plant_default(args.plant, name) if getattr(args, name) is None else getattr(args, name)
+        result = plant_modes(args.plant, PlantSpec(beam=beam, spin=spin), args.count, **{name: elements})
         bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
         axial_flag = args.plant == "exudyn"
-        elements = args.elements if args.plant == "exudyn" else args.segments
     scale = beam.frequency_scale
     omega = bending * scale
     return {
@@ -88,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     elif is_default_beam(beam.with_plane("inplane")) and abs(result["eta"] - 3.0) < 1e-9:
         paper = ("Table 1, eta = 3", TABLE1_ETA3)
     rotating_paper = paper is not None and paper[1] is TABLE1_ETA3 and beam.plane == "inplane"
-    flapwise = _flapwise_reference(beam, result["eta"], args.elements, len(result["lambda"])) if rotating_paper else None
+    flapwise = _flapwise_reference(beam, result["eta"], result["elements"], len(result["lambda"])) if rotating_paper else None
     header = f"{'mode':>4} {'lambda':>11} {'omega [rad/s]':>14} {'f [Hz]':>11}"
     if paper:
         header += f" {paper[0]:>17} {'difference':>11}"

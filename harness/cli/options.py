@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, PLANES, Beam, InputError, Spin, spin_from
+from plants.beam import check_elements as beam_elements
 
 # Beam field -> help; the defaults are the Beam dataclass's own (the paper's beam).
 BEAM_OPTIONS = {
@@ -17,10 +18,12 @@ BEAM_OPTIONS = {
 }
 
 
-def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int = DESIGN_ELEMENTS) -> None:
+def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int | None = DESIGN_ELEMENTS) -> None:
+    """The beam's options; ``elements`` None: --elements defaults to None (the command resolves it)."""
     default = Beam()
     group = parser.add_argument_group(f"beam and spin (default: the paper's beam at eta = {DEFAULT_ETA:g})")
-    group.add_argument("--elements", type=int, default=elements, help=f"number of equal elements (default {elements})")
+    group.add_argument("--elements", type=int, default=elements,
+                       help=f"number of equal elements (default {elements or DESIGN_ELEMENTS})")
     spin = group.add_mutually_exclusive_group()
     spin.add_argument("--eta", type=float, help=f"spin Omega / sqrt(EI/(rho A L^4)) (default {DEFAULT_ETA:g})")
     spin.add_argument("--rpm", type=float, help="spin in revolutions per minute")
@@ -40,9 +43,16 @@ def spin_from_args(beam: Beam, args: argparse.Namespace) -> Spin:
 
 
 def check_elements(value: int) -> int:
-    if value < 1:
-        raise InputError(f"--elements must be an integer >= 1, got {value}")
-    return value
+    return beam_elements(value, "--elements")
+
+
+def refuse_inapplicable(choice: str, what: str, options: dict[str, tuple[object, tuple[str, ...]]]) -> None:
+    """One line for an option given (not None) that the chosen ``what`` (e.g. plant) ``choice`` ignores;
+    ``options``: flag -> (its value, the choices it applies to)."""
+    for flag, (value, applies) in options.items():
+        if value is not None and choice not in applies:
+            raise InputError(f"{flag} applies to the {' and '.join(applies)} {what}{'s' * (len(applies) > 1)} only, "
+                             f"not the {choice} {what}; drop it")
 
 
 def is_default_beam(beam: Beam) -> bool:

@@ -140,15 +140,19 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
     lin = plant.linearise()
     abscissa = sampled_loop_abscissa(scenario, lin, controller)  # before the run: the steady state
-    y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
-    controller.reset()
     started = time.perf_counter()
     try:
-        if lin is not None and lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
-            record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller, noise,
-                                 deadline)
+        try:
+            y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
+        except PlantDiverged as error:  # the start's own (static) solve failed: a divergence at t = 0
+            record = _unstarted(plant, controller, error)
         else:
-            record = _stepping_loop(scenario, plant, y, info, controller, noise, deadline)
+            controller.reset()
+            if lin is not None and lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
+                record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller,
+                                     noise, deadline)
+            else:
+                record = _stepping_loop(scenario, plant, y, info, controller, noise, deadline)
         fields = plant.nodal_fields(record.states).stack()
         wall = time.perf_counter() - started
     finally:
@@ -188,6 +192,12 @@ class _Record:
     states: np.ndarray  # plant snapshots, for nodal_fields
     diverged: PlantDiverged | None = None
     interrupted: bool = False
+
+
+def _unstarted(plant: Plant, controller: DigitalController, error: PlantDiverged) -> _Record:
+    """The one row of a run whose start failed: the plant's state as it stands, no measurement (NaN)."""
+    return _Record(np.zeros(1), np.full(1, np.nan), np.zeros((1, len(plant.spec.layout.actuator_x))),
+                   np.zeros((1, controller.estimate.size)), plant.snapshot()[None], diverged=error)
 
 
 def _stepping_loop(scenario: Scenario, plant: Plant, y: np.ndarray, info: dict, controller: DigitalController,

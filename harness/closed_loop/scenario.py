@@ -53,6 +53,12 @@ class Scenario:
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
         _check(self.spin_up >= 0, "spin-up time", self.spin_up, ">= 0 s")
         _check(self.control_period > 0, "control period", self.control_period, "> 0 s")
+        steps = self.duration / self.control_period
+        _check(steps >= 1, "duration", self.duration, f">= one control period ({self.control_period:g} s)")
+        _check(steps <= MAX_STEPS, "duration", self.duration,
+               f"at most {MAX_STEPS} control periods ({MAX_STEPS * self.control_period:g} s at {self.control_period:g} s)")
+        _check(self.spin_up < self.duration, "spin-up time", self.spin_up,
+               f"shorter than the duration ({self.duration:g} s): the verdict needs the run past the ramp")
         _check(self.physics_step is None or self.physics_step > 0, "physics step", self.physics_step, "> 0 s")
         if self.physics_step is not None and self.plant in ("fe", "modal"):
             raise InputError(f"a physics step applies to the exudyn and mujoco plants only; "
@@ -63,14 +69,15 @@ class Scenario:
         for name in ("ei_factor", "rho_a_factor", "actuator_gain", "sensor_gain"):
             _check(getattr(self, name) > 0, name.replace("_", " "), getattr(self, name), "> 0")
         _check(self.spin_error > -1, "spin error", self.spin_error, "> -1")
+        _check(isinstance(self.seed, int) and 0 <= self.seed <= MAX_SEED, "seed", self.seed, f"an integer in 0..{MAX_SEED}")
         if self.spin_profile not in SPIN_PROFILES:
             raise InputError(f"spin profile must be one of {', '.join(SPIN_PROFILES)}, got {self.spin_profile!r}")
-        self.nominal_spin()  # a table profile needs its table
+        self.plant_spec()  # a table profile needs its table; the plant's spin within the models' range
         self.initial_condition()  # parse now: bad input fails before any work
 
     @property
     def steps(self) -> int:
-        return max(1, round(self.duration / self.control_period))
+        return round(self.duration / self.control_period)
 
     def design_beam(self) -> Beam:
         return _beam(self.setup)
@@ -106,14 +113,17 @@ class Scenario:
         return PlantSpec(beam=beam, spin=spin, control_period=self.control_period, damping_ratio=self.damping, layout=self.layout())
 
     def initial_condition(self) -> InitialCondition:
-        kind, _, value = self.initial.partition(":")
+        kind, colon, value = self.initial.partition(":")
         layout = self.layout()
         length = layout.length
         try:
-            if kind == "rest" and not value:
+            if kind == "rest" and not colon:
                 return TipLoad(0.0)
             if kind == "tip-load":
-                return TipLoad(float(value) if value else DEFAULT_TIP_LOAD)
+                force = float(value) if colon else DEFAULT_TIP_LOAD  # "tip-load:" (no force) fails float("")
+                if not abs(force) <= self._tip_load_limit():  # False for nan too
+                    raise ValueError
+                return TipLoad(force)
             if kind == "tip-deflection":
                 deflection = float(value[:-1]) * length if value.endswith("L") else float(value)
                 if not (math.isfinite(deflection) and abs(deflection) <= DEFLECTION_LIMIT * length):
@@ -133,11 +143,17 @@ class Scenario:
         except ValueError:
             pass
         raise InputError(
-            f"initial condition must be tip-load[:FORCE_N], tip-deflection:D (m, or DL: D times the length, "
+            f"initial condition must be tip-load[:FORCE_N] (|F| <= {self._tip_load_limit():.4g} N, a linear tip deflection "
+            f"of {DEFLECTION_LIMIT:g} L), tip-deflection:D (m, or DL: D times the length, "
             f"|D| <= {DEFLECTION_LIMIT:g} L), mode:K (K in 1..{self._plant_modes()}), "
             f"impulse:NODE (NODE in 2..{layout.design_elements + 1}) or rest, "
             f"got {self.initial!r}"
         )
+
+    def _tip_load_limit(self) -> float:
+        """The tip load whose linear static deflection P L^3 / 3 EI is DEFLECTION_LIMIT L."""
+        beam = self.design_beam()
+        return 3 * DEFLECTION_LIMIT * beam.EI / beam.length**2
 
     def _plant_modes(self) -> int:
         return dict(self.design_options()).get("plant_modes", PLANT_MODES)
@@ -156,6 +172,10 @@ def _check(ok: bool, name: str, value, allowed: str) -> None:
         raise InputError(f"{name} must be {allowed}, got {value!r}")
 
 
+# The runner keeps every step's state, field and estimate in memory (~3 kB a step for the default
+# plants): 10^6 steps (50 s at the default 20 kHz) is ~3 GB.
+MAX_STEPS = 1_000_000
+MAX_SEED = 2**63 - 1  # results store the seed as a 64-bit integer (Parquet int64)
 MODE_TIP_DEFLECTION = 1e-3  # of the beam length: a mode:K start has this tip deflection
 DEFLECTION_LIMIT = 0.5  # of the length: a tip-deflection start beyond it is no bending start
 
