@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 os.environ.setdefault("EXUDYN_NO_USER_SETTINGS", "1")
@@ -55,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as error:
         print(f"python -m harness {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`| head`): quiet, as any Unix tool, with SIGPIPE's status
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the interpreter's final flush is quiet too
+        return 128 + signal.SIGPIPE
     except KeyboardInterrupt:
         print(f"python -m harness {args.command}: interrupted; results written so far are kept", file=sys.stderr)
         return 130

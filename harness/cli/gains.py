@@ -8,13 +8,13 @@ the sampled loop at --control-period is reported beside it.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
 from controllers.analysis import GAIN_SCHEMES
 from controllers.design import DEFAULT_OBSERVER_ABSCISSA
 from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
+from harness.output.artifacts import json_text
 from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 
@@ -60,7 +60,7 @@ def _pole_lines(title: str, poles: list[list[float]]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     result = report_from_args(args)
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
         return 0
     s = len(result["controller_gain"]) // 2
     print(f"scheme {result['scheme']}: eta = {result['eta']:.4g}, plant modal damping {result['damping']:g}")

@@ -8,7 +8,9 @@ import json
 import tempfile
 from pathlib import Path
 
+from harness.cli.options import check_plants
 from harness.validation.golden import GOLDEN, compare, golden_values
+from plants.beam import InputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,6 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from harness.validation.run import DEFAULT_PLANTS, QUICK_DURATION, validation
 
+    missing = [p for p in DEFAULT_PLANTS if p not in check_plants("--plants", args.plants or list(DEFAULT_PLANTS))]
+    if missing:  # the golden file is the whole `validate --quick`: a subset would drop the others' values
+        raise InputError(f"--plants must include every plant of validate --quick ({' '.join(DEFAULT_PLANTS)}); "
+                         f"missing {' '.join(missing)}")
     with tempfile.TemporaryDirectory() as tmp:
         payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
     if payload["unavailable"]:

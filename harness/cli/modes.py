@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
 from harness.cli.options import (add_beam_arguments, beam_from_args, check_elements, is_default_beam, refuse_inapplicable,
                                  spin_from_args)
+from harness.output.artifacts import json_text
 from plants.beam import DESIGN_ELEMENTS, InputError
 from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
 
@@ -78,7 +78,7 @@ def _flapwise_reference(beam, eta: float, elements: int, count: int) -> np.ndarr
 def run(args: argparse.Namespace) -> int:
     result = frequencies(args)
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
         return 0
     print(
         f"{result['plant']} model, {result['plane']} bending, "

@@ -70,3 +70,26 @@ def study_from_args(args: argparse.Namespace):
     from harness.study.schema import Study, load_study
 
     return load_study(args.study) if args.study else Study()
+
+
+def check_plants(flag: str, plants: list[str]) -> list[str]:
+    """A list of plant names: each known, none twice."""
+    from plants.registry import PLANTS
+
+    unknown = [p for p in plants if p not in PLANTS]
+    if unknown:
+        raise InputError(f"{flag} takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
+    twice = sorted({p for p in plants if plants.count(p) > 1})
+    if twice:
+        raise InputError(f"{flag} names {', '.join(twice)} more than once; give each plant once")
+    return plants
+
+
+def check_workers(value: int | None) -> int | None:
+    """A worker-process count in 1..4 per core (more only compete for the cores and memory); None: the default."""
+    import os
+
+    most = 4 * (os.cpu_count() or 1)
+    if value is not None and not 1 <= value <= most:
+        raise InputError(f"--workers must be an integer in 1..{most} (4 per core), got {value}")
+    return value

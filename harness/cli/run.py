@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from harness.cli.options import add_study_argument, study_from_args
@@ -47,7 +46,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.output.artifacts import output_dir, run_label, save_arrays, write_json
+    from harness.output.artifacts import json_text, millimetres, output_dir, run_label, save_arrays, write_json
     from harness.output.recording import write_recording
     from harness.closed_loop.runner import run_closed_loop
 
@@ -61,11 +60,11 @@ def run(args: argparse.Namespace) -> int:
     summary = result.summary() | {"rrd": str(rrd)}
     write_json(out / f"{label}.json", summary)
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         diverged = f", diverged at t = {summary['diverged_at']:.4g} s" if summary["diverged"] else ""
         print(f"{scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}: "
-              f"tip RMS {summary['tip_rms_first'] * 1e3:.4f} mm -> {summary['tip_rms_last'] * 1e3:.4f} mm, "
+              f"tip RMS {millimetres(summary['tip_rms_first'])} mm -> {millimetres(summary['tip_rms_last'])} mm, "
               f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}{diverged}; "
               f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
         print(f"recording: {rrd}  (open with: rerun {rrd})")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from harness.cli.options import check_workers
 from harness.sweep.execute import FLUSH_ROWS, FLUSH_SECONDS
 
 
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
                                       write_summary)
     from harness.sweep.spec import load_sweep
 
+    check_workers(args.workers)
     if args.flush_rows < 1:
         raise InputError(f"--flush-rows must be an integer >= 1, got {args.flush_rows}")
     spec = load_sweep(args.file)

@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.cli.options import add_study_argument, study_from_args
+from harness.cli.options import add_study_argument, check_plants, check_workers, study_from_args
+from harness.validation.agreement import REFERENCE, checked_plants
 from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, forked_map, machine_cores, validation
 from plants.registry import PLANTS
 
@@ -34,13 +35,12 @@ def run(args: argparse.Namespace) -> int:
     from harness.validation.report import agreement_table, write_report
     from plants.beam import InputError
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
+    check_workers(args.workers)
     study = study_from_args(args)
-    plants = args.plants or list(study.plant_names())
-    unknown = [p for p in plants if p not in PLANTS]
-    if unknown:
-        raise InputError(f"--plants takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
+    plants = check_plants("--plants", args.plants or list(study.plant_names()))
+    if args.strict and not checked_plants(plants):
+        raise InputError(f"--strict needs agreement checks, and --plants {' '.join(plants)} gives none: give the {REFERENCE} plant "
+                         f"(the reference) and at least one of {', '.join(p for p in PLANTS if p != REFERENCE)}")
     for plant in plants:
         refuse_plant(plant, study.scenario(plant=plant))
     if args.duration is not None and not args.duration > 0:

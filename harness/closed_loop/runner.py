@@ -6,6 +6,7 @@ reset/step. A divergence (PlantDiverged) ends the run early; what ran is kept an
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -49,16 +50,28 @@ class RunResult:
     def steps(self) -> int:
         return len(self.time) - 1
 
+    def rms_window(self) -> int:
+        """Samples of the first and last tip-RMS windows: a tenth of the run, at least one period of
+        mode 1 (its lowest along the spin path), so that neither depends on the phase of mode 1."""
+        period = mode1_period(self.scenario)
+        return max(len(self.tip) // 10, math.ceil(period / self.scenario.control_period - 1e-9))
+
     def summary(self) -> dict:
-        tenth = max(1, len(self.tip) // 10)
-        rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:tenth], self.tip[-tenth:]))
+        window = self.rms_window()
+        if 2 * window <= len(self.tip):
+            rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:window], self.tip[-window:]))
+        else:  # shorter than two periods of mode 1: no first and last RMS to compare (null)
+            rms_first = rms_last = None
         finished = self.diverged is None and not self.interrupted
-        if self.spectral_abscissa is not None:
-            stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
-        else:  # nonlinear plants: the vibration energy must not grow over the run (after a spin-up's ramp)
+        stable = finished and self.spectral_abscissa is not None and self.spectral_abscissa <= STABILITY_MARGIN
+        if self.spectral_abscissa is None or self.scenario.spin_up:
+            # Nonlinear plants, and any spin-up: the vibration energy must not grow over the run after the
+            # ramp. A spin-up's loop is time-varying during the ramp, and the abscissa (of the loop at the
+            # final spin) holds after it only, so a linear plant needs both.
             energy = self.vibration_energy[self.time > self.scenario.spin_up] if self.scenario.spin_up else self.vibration_energy
             window = max(1, len(energy) // 10)
-            stable = finished and energy.size > 0 and np.mean(energy[-window:]) <= ENERGY_GROWTH * np.mean(energy[:window])
+            settles = energy.size > 0 and np.mean(energy[-window:]) <= ENERGY_GROWTH * np.mean(energy[:window])
+            stable = finished and settles and (self.spectral_abscissa is None or stable)
         s = self.scenario
         return {
             "plant": s.plant,
@@ -74,6 +87,7 @@ class RunResult:
             "error": None if self.diverged is None else str(self.diverged),
             "tip_rms_first": rms_first,
             "tip_rms_last": rms_last,
+            "tip_rms_window_s": window * s.control_period,
             "peak_force": float(np.max(np.abs(self.force))) if self.force.size else 0.0,
             "residual_energy_last": float(self.residual_energy[-1]),
             "controlled_energy_last": float(self.controlled_energy[-1]),
@@ -82,6 +96,20 @@ class RunResult:
             "physics_step": self.physics_step,
             "control_period": s.control_period,
         }
+
+
+def mode1_period(scenario: Scenario) -> float:
+    """Period [s] of the plant's mode 1 at the lowest spin rate of its path (mode 1 rises with spin)."""
+    spec = scenario.plant_spec()
+    return _mode1_period(spec.beam, spec.spin.rate_range()[0])
+
+
+@functools.lru_cache(maxsize=64)
+def _mode1_period(beam: Beam, omega: float) -> float:
+    from plants.fe_model import natural_frequencies
+
+    lam = natural_frequencies(beam, omega, count=1)[0][0]
+    return 2 * math.pi / (lam * beam.frequency_scale)
 
 
 @functools.lru_cache(maxsize=64)

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from harness.closed_loop.runner import RunResult
 from plants.beam import InputError
+
+if TYPE_CHECKING:  # the JSON encoder is needed by commands that run no loop
+    from harness.closed_loop.runner import RunResult
 
 
 def output_dir(path: str | Path) -> Path:
@@ -22,6 +26,11 @@ def output_dir(path: str | Path) -> Path:
     if not os.access(path, os.W_OK | os.X_OK):
         raise InputError(f"output folder {str(path)!r} is not writable")
     return path
+
+
+def millimetres(value: float | None, digits: int = 4) -> str:
+    """A length in m as mm for a table; "n/a" for a quantity a run does not have (null in JSON)."""
+    return "n/a" if value is None else f"{value * 1e3:.{digits}f}"
 
 
 def run_label(result: RunResult) -> str:
@@ -42,13 +51,25 @@ def save_arrays(path: Path, results: list[RunResult]) -> Path:
 
 
 def write_json(path: Path, payload: dict) -> Path:
-    path.write_text(json.dumps(payload, indent=2, default=_plain) + "\n")
+    path.write_text(json_text(payload, indent=2) + "\n")
     return path
 
 
+def json_text(payload, indent: int | None = None) -> str:
+    """Strict JSON (RFC 8259), the one encoder of every JSON the commands write or print: numpy
+    values as plain ones, and NaN or an infinity (a diverged run's metrics) as null."""
+    return json.dumps(_plain(payload), indent=indent, allow_nan=False)
+
+
 def _plain(value):
-    if isinstance(value, np.generic):
-        return value.item()
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

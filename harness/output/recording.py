@@ -22,6 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from harness.closed_loop.runner import RunResult, design_for, energy_basis
+from harness.output.artifacts import millimetres
 from harness.output.provenance import provenance
 from harness.validation.agreement import REFERENCE
 
@@ -356,7 +357,7 @@ def document(results: list[RunResult], layout: Layout, *, title: str, agreement:
     for r in results:
         s = r.summary()
         state = "diverged" if s["diverged"] else "interrupted" if s["interrupted"] else "yes" if s["stable"] else "no"
-        lines.append(f"| {s['plant']} | {s['scheme']} | {state} | {s['tip_rms_first'] * 1e3:.4g} | {s['tip_rms_last'] * 1e3:.4g} | "
+        lines.append(f"| {s['plant']} | {s['scheme']} | {state} | {millimetres(s['tip_rms_first'])} | {millimetres(s['tip_rms_last'])} | "
                      f"{s['peak_force']:.3g} | {s['wall_s']:.3g} |")
     made = provenance()
     lines += ["", "## Provenance", "", f"- Written {made['date']} from git commit `{made['git_commit']}`, "

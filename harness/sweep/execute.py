@@ -95,7 +95,7 @@ def simulate_point(point: Point, limit: float) -> dict:
             "stable": None if timed_out else summary["stable"],
             "diverged": summary["diverged"] and not timed_out,
             "timed_out": timed_out,
-            "tip_rms_reduction_db": 20 * math.log10(first / last) if first > 0 and last > 0 else None,
+            "tip_rms_reduction_db": 20 * math.log10(first / last) if first and last else None,  # None: too short
             "error": f"timed out: per-point limit {limit:g} s reached at t = {summary['sim_s']:.4g} s of {s.duration:g} s"
             if timed_out else summary["error"],
         }

@@ -45,6 +45,11 @@ class Check:
 
 
 
+def checked_plants(plants) -> list[str]:
+    """The plants agreement() checks against the reference when these run (none without it)."""
+    return [p for p in TOLERANCES if p in plants] if REFERENCE in plants else []
+
+
 def agreement(results: dict, frequencies: dict) -> list[Check]:
     checks = []
     reference = frequencies.get(REFERENCE)

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from harness.closed_loop.scenario import ALL_SCHEMES  # noqa: E402
+from harness.output.artifacts import millimetres  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 
@@ -121,8 +122,8 @@ def write_report(out: Path, payload: dict, results: dict, run_all=lambda calls: 
               "|---|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
-                     f"{_diverged_note(r)} | {r['tip_rms_first'] * 1e3:.4f} | "
-                     f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
+                     f"{_diverged_note(r)} | {millimetres(r['tip_rms_first'])} | "
+                     f"{millimetres(r['tip_rms_last'])} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
     for section in sections:
         lines += ["", section]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
