@@ -87,6 +87,11 @@ class Design:
     input_weight: float | None  # U (None for the published and off schemes)
     notes: list[str] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        for value in vars(self).values():  # read-only: designs are cached and shared by every run
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
     @property
     def omega(self) -> np.ndarray:
         """Undamped natural frequencies of the controlled modes in the design model [rad/s]."""

@@ -199,6 +199,7 @@ class Plant(Protocol):
     def close(self) -> None: ...
 
 
+MAX_SEED = 2**63 - 1  # results store seeds as 64-bit integers (Parquet int64)
 # Physics steps per control period at most: finer than 5 ns at the default 50 us period gains
 # nothing over round-off, and a run's work is this many plant steps per control step.
 MAX_SUBSTEPS = 10_000

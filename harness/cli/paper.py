@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from controllers.design import check_nyquist
+    from harness.closed_loop.scenario import Scenario
     from harness.output.artifacts import output_dir
     from harness.paper.figures import plot_figures
     from harness.paper.report import write_report
@@ -27,9 +28,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration must be a finite number > 0 s, got {args.duration!r}")
+    Scenario(duration=args.duration, control_period=args.control_period)  # the runs' limits (steps), before any work
+    out = output_dir(args.out)
     found = designs()
     check_nyquist(found["scheme 1"].omega, args.control_period)
-    out = output_dir(args.out)
     traces = run_all(found, args.duration, args.control_period)
     written = plot_figures(out, traces, found["scheme 1"].controlled)
     write_report(out / "report.md", traces, pole_reports(args.control_period), found["scheme 1"], args.duration,

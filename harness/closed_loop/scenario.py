@@ -12,7 +12,7 @@ from controllers.design import PLANT_MODES, SCHEMES
 from controllers.scheduling import SCHEDULED
 from harness.study.schema import parse_setup
 from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
-from plants.protocol import (DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, Impulse, InitialCondition, ModalDisplacement, PlantSpec,
+from plants.protocol import (DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, MAX_SEED, Impulse, InitialCondition, ModalDisplacement, PlantSpec,
                              TipDeflection, TipLoad)
 from plants.registry import PLANTS
 
@@ -57,8 +57,8 @@ class Scenario:
         _check(steps >= 1, "duration", self.duration, f">= one control period ({self.control_period:g} s)")
         _check(steps <= MAX_STEPS, "duration", self.duration,
                f"at most {MAX_STEPS} control periods ({MAX_STEPS * self.control_period:g} s at {self.control_period:g} s)")
-        _check(self.spin_up < self.duration, "spin-up time", self.spin_up,
-               f"shorter than the duration ({self.duration:g} s): the verdict needs the run past the ramp")
+        _check(self.spin_up <= MAX_STEPS * self.control_period, "spin-up time", self.spin_up,
+               f"at most the longest run, {MAX_STEPS} control periods ({MAX_STEPS * self.control_period:g} s)")
         _check(self.physics_step is None or self.physics_step > 0, "physics step", self.physics_step, "> 0 s")
         if self.physics_step is not None and self.plant in ("fe", "modal"):
             raise InputError(f"a physics step applies to the exudyn and mujoco plants only; "
@@ -175,7 +175,6 @@ def _check(ok: bool, name: str, value, allowed: str) -> None:
 # The runner keeps every step's state, field and estimate in memory (~3 kB a step for the default
 # plants): 10^6 steps (50 s at the default 20 kHz) is ~3 GB.
 MAX_STEPS = 1_000_000
-MAX_SEED = 2**63 - 1  # results store the seed as a 64-bit integer (Parquet int64)
 MODE_TIP_DEFLECTION = 1e-3  # of the beam length: a mode:K start has this tip deflection
 DEFLECTION_LIMIT = 0.5  # of the length: a tip-deflection start beyond it is no bending start
 

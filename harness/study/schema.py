@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import re
+import sys
 import tomllib
 import types
 import typing
@@ -39,14 +40,17 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta, Struct
 
-from controllers.design import LQR_METHODS, OBSERVERS, SCHEMES, WEIGHTINGS
+from controllers.design import INPUT_WEIGHT_RANGE, LQR_METHODS, MAX_OBSERVER_SHIFT, OBSERVERS, SCHEMES, WEIGHTINGS
 from controllers.scheduling import SCHEDULED
-from plants.beam import PLANES, SPIN_PROFILES, Beam, InputError, Layout, spin_from
+from plants.beam import MAX_ELEMENTS, MAX_SEGMENTS, PLANES, SPIN_PROFILES, Beam, InputError, Layout, spin_from
+from plants.protocol import MAX_SEED
 from plants.registry import PLANTS
 
-Positive = Annotated[float, Meta(gt=0)]
-NonNegative = Annotated[float, Meta(ge=0)]
+FINITE = sys.float_info.max  # an upper bound that refuses inf (NaN fails every bound)
+Positive = Annotated[float, Meta(gt=0, le=FINITE)]
+NonNegative = Annotated[float, Meta(ge=0, le=FINITE)]
 Count = Annotated[int, Meta(ge=1)]
+Elements = Annotated[int, Meta(ge=1, le=MAX_ELEMENTS)]
 Ratio = Annotated[float, Meta(ge=0, lt=1)]
 PlantName = Literal[tuple(PLANTS)]
 SchemeName = Literal[(*SCHEMES, SCHEDULED)]
@@ -157,13 +161,13 @@ class LayoutTable(Table):
 
 
 class DesignTable(Table):
-    elements: Count | None = None
+    elements: Elements | None = None
     plant_modes: Count | None = None
     controlled_modes: Count | None = None
-    input_weight: Positive | None = None
+    input_weight: Annotated[float, Meta(ge=INPUT_WEIGHT_RANGE[0], le=INPUT_WEIGHT_RANGE[1])] | None = None
     weighting: Literal[WEIGHTINGS] | None = None
     observer: Literal[OBSERVERS] | None = None
-    observer_abscissa: Annotated[float, Meta(lt=0)] | None = None
+    observer_abscissa: Annotated[float, Meta(ge=-MAX_OBSERVER_SHIFT, lt=0)] | None = None
     process_noise: Positive | None = None
     sensor_noise: Positive | None = None
     design_damping: Ratio | None = None
@@ -180,21 +184,21 @@ class DesignTable(Table):
 
 
 class FETable(Table):
-    elements: Count | None = None
+    elements: Elements | None = None
 
 
 class ModalTable(Table):
     modes: Count | None = None
-    elements: Count | None = None
+    elements: Elements | None = None
 
 
 class ExudynTable(Table):
-    elements: Count | None = None
+    elements: Elements | None = None
     physics_step: Positive | None = None
 
 
 class MuJoCoTable(Table):
-    segments: Annotated[int, Meta(ge=2)] | None = None
+    segments: Annotated[int, Meta(ge=2, le=MAX_SEGMENTS)] | None = None
     integrator: str | None = None
     physics_step: Positive | None = None
 
@@ -265,7 +269,7 @@ class Study(Table):
     delay_samples: Literal[0, 1] | None = None
     saturation: Positive | None = None  # N
     sensor_noise: NonNegative | None = None  # m RMS
-    seed: Annotated[int, Meta(ge=0)] | None = None
+    seed: Annotated[int, Meta(ge=0, le=MAX_SEED)] | None = None
     beam: BeamTable = BeamTable()
     spin: SpinTable = SpinTable()
     layout: LayoutTable = LayoutTable()
@@ -362,6 +366,7 @@ def _message(error: msgspec.ValidationError | msgspec.DecodeError, data: dict | 
         return f"{key}: unknown key" + (f"; allowed: {allowed}" if allowed else "")
     value = _value_at(data, where) if data is not None else None
     shown = f" = {value!r}" if value is not None and not isinstance(value, dict) else ""
+    message = message.replace(f"`float` <= {FINITE!r}", "a finite `float`")
     if message.startswith("Invalid enum value"):
         choices = typing.get_args(_type_at(Study, where))
         message = "must be one of " + ", ".join(map(str, choices)) if choices else message

@@ -45,6 +45,7 @@ from harness.closed_loop.scenario import Scenario
 from harness.study.schema import load_study, parse_setup, read_toml
 from plants.beam import Beam, InputError
 from plants.fe_plant import FE_PLANT_ELEMENTS
+from plants.protocol import MAX_SEED
 
 SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop", "modes")}
 TOP_LEVEL = ("name", "description", "per_point_limit", "base", *SECTIONS)
@@ -56,6 +57,9 @@ DEFAULT_RECORDINGS = 3
 MAX_PLANT_MODES = 3 * FE_PLANT_ELEMENTS  # DOFs of the FE plant: u, w, w' per node
 FIELD_TYPES = {f.name: f.type for f in fields(Scenario)}
 AXES = (*FIELD_TYPES, "rpm")
+# Points per section at most, checked before anything is expanded: each point is a Scenario built and
+# checked up front (~0.5 ms on the shared 2-core machine: 10^5 points take ~1 min) and one result row.
+MAX_POINTS = 100_000
 SIGNIFICANT = 12  # axis values are rounded to this many digits, so 0.1 * 3 and 0.3 give one key
 
 
@@ -121,8 +125,8 @@ def parse_sweep(data: dict, path: Path) -> SweepSpec:
     if not isinstance(name, str) or not name or "/" in name:
         raise InputError(f"{where}: name must be a non-empty string without '/', got {name!r}")
     limit = data.get("per_point_limit", DEFAULT_LIMIT)
-    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0:
-        raise InputError(f"{where}: per_point_limit must be a number of seconds > 0, got {limit!r}")
+    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not 0 < limit < math.inf:
+        raise InputError(f"{where}: per_point_limit must be a finite number of seconds > 0, got {limit!r}")
     base = dict(_table(data, "base", where))
     _known(base, (*AXES, "study"), f"{where} [base]", "scenario field")
     study = _study_values(base.pop("study", None), path, f"{where} [base] study")
@@ -142,6 +146,11 @@ def _section(name: str, table: dict, base: dict, where: str) -> Section:
     _known(grid, AXES, f"{here}.grid", "axis")
     axes = {k: _grid_values(k, v, f"{where} [{name}.grid] {k}") for k, v in grid.items()}
     samples = _monte_carlo(carlo, f"{where} [{name}.monte_carlo]")
+    count = len(next(iter(samples.values()))) if samples else 1
+    total = math.prod(len(v) for v in axes.values()) * count
+    if total > MAX_POINTS:
+        raise InputError(f"{here}: {' x '.join(str(len(v)) for v in axes.values())}{f' x {count} samples' if samples else ''}"
+                         f" = {total} points; at most {MAX_POINTS} per section (split the sweep into files)")
     both = set(axes) & set(samples)
     if both:
         raise InputError(f"{here}: axis {sorted(both)[0]!r} is in both the grid and the monte_carlo table; give it in one")
@@ -155,7 +164,6 @@ def _section(name: str, table: dict, base: dict, where: str) -> Section:
     modes = table.get("modes")
     if modes is not None and (isinstance(modes, bool) or not isinstance(modes, int) or not 1 <= modes <= MAX_PLANT_MODES):
         raise InputError(f"{here}: modes must be an integer in 1..{MAX_PLANT_MODES} (planar modes of the FE plant), got {modes!r}")
-    count = len(next(iter(samples.values()))) if samples else 1
     points: dict[str, Point] = {}
     for combo in itertools.product(*axes.values()):
         for k in range(count):
@@ -248,13 +256,16 @@ def _grid_values(axis: str, spec, where: str) -> list:
     start, stop = (_coerce("rpm", spec[k], f"{where} {k}") for k in ("start", "stop"))
     if "num" in spec:
         num = spec["num"]
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise InputError(f"{where}: num must be an integer >= 1, got {num!r}")
+        if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_POINTS:
+            raise InputError(f"{where}: num must be an integer in 1..{MAX_POINTS}, got {num!r}")
         values = np.linspace(start, stop, num)
     else:
         step = _coerce("rpm", spec["step"], f"{where} step")
         if step <= 0 or stop < start:
             raise InputError(f"{where}: a stepped range needs step > 0 and stop >= start, got {spec!r}")
+        num = (stop - start) / step + 1
+        if not num <= MAX_POINTS:
+            raise InputError(f"{where}: a stepped range of {num:.4g} values; at most {MAX_POINTS} (a larger step)")
         values = start + step * np.arange(math.floor((stop - start) / step + 1e-9) + 1)
     return [_coerce(axis, int(round(v)) if FIELD_TYPES.get(axis) == "int" else float(v), where) for v in values]
 
@@ -264,9 +275,9 @@ def _monte_carlo(table: dict, where: str) -> dict[str, list]:
     if not table:
         return {}
     samples, seed = table.get("samples"), table.get("seed", 0)
-    for key, value in (("samples", samples), ("seed", seed)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "samples" else 0):
-            raise InputError(f"{where}: {key} must be an integer >= {1 if key == 'samples' else 0}, got {value!r}")
+    for key, value, low, high in (("samples", samples, 1, MAX_POINTS), ("seed", seed, 0, MAX_SEED)):
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise InputError(f"{where}: {key} must be an integer in {low}..{high}, got {value!r}")
     axes = {k: v for k, v in table.items() if k not in ("samples", "seed")}
     _known(axes, AXES, where, "axis")
     if not axes:
