@@ -72,6 +72,13 @@ class Beam:
             raise InputError(f"hub_radius must be a finite number >= 0, got {self.hub_radius!r}")
         if self.plane not in PLANES:
             raise InputError(f"plane must be one of {', '.join(PLANES)}, got {self.plane!r}")
+        try:  # each input finite, their products need not be
+            derived = {"EI": self.EI, "EA": self.EA, "rho A": self.rho_A, "sqrt(EI/(rho A L^4))": self.frequency_scale}
+        except (OverflowError, ZeroDivisionError):
+            derived = {"sqrt(EI/(rho A L^4))": math.inf}
+        for name, value in derived.items():
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"this beam's {name} is {value:g}: its dimensions and material give no finite beam")
 
     @property
     def area(self) -> float:

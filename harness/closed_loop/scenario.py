@@ -8,7 +8,7 @@ import functools
 import math
 from dataclasses import dataclass, fields, replace
 
-from controllers.design import PLANT_MODES, SCHEMES
+from controllers.design import MAX_CONTROL_PERIOD, MIN_CONTROL_PERIOD, PLANT_MODES, SCHEMES
 from controllers.scheduling import SCHEDULED
 from harness.study.schema import parse_setup
 from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
@@ -52,7 +52,8 @@ class Scenario:
         _check(self.duration > 0, "duration", self.duration, "> 0 s")
         _check(self.eta >= 0, "eta", self.eta, ">= 0")
         _check(self.spin_up >= 0, "spin-up time", self.spin_up, ">= 0 s")
-        _check(self.control_period > 0, "control period", self.control_period, "> 0 s")
+        _check(MIN_CONTROL_PERIOD <= self.control_period <= MAX_CONTROL_PERIOD, "control period", self.control_period,
+               f"in [{MIN_CONTROL_PERIOD:g}, {MAX_CONTROL_PERIOD:g}] s")
         steps = self.duration / self.control_period
         _check(steps >= 1, "duration", self.duration, f">= one control period ({self.control_period:g} s)")
         _check(steps <= MAX_STEPS, "duration", self.duration,
