@@ -31,7 +31,6 @@ from controllers.design import (
 from controllers.runtime import DigitalController
 from plants.beam import InputError, Layout
 from plants.fe_plant import ModalPlant
-from plants.paper_data import TABLE2
 from plants.protocol import PlantSpec, TipLoad
 
 
@@ -96,8 +95,10 @@ def test_lqr_methods_agree(scheme: str, weight: float) -> None:
 
 def test_published_scheme_uses_table2_on_rotating_model() -> None:
     d = design("published")
-    assert np.array_equal(d.controller_gain.ravel(), TABLE2["rotating"]["controller_gain"])
-    assert np.array_equal(d.observer_gain.ravel(), TABLE2["rotating"]["observer_gain"])
+    # Table 2, scheme 1, typed again from the paper's text (the first column G_e, the second G_c; the
+    # text's "- 448.98" is a minus sign): catches a transcription, column or sign slip in paper_data
+    assert d.controller_gain.ravel().tolist() == [43.898, 21.918, 34.080, 38.723, 17.945, 50.089, 27.916, 64.624]
+    assert d.observer_gain.ravel().tolist() == [64.78, -448.98, 2008.62, -8317.52, 17.26, -14.16, 33.64, -49.37]
     assert np.allclose(d.A_s, design().A_s)
     assert np.all(d.added_damping > 0.003)  # the printed gains do damp, read as the README says
     assert np.all(d.observer_poles.real < -10.0)  # "left of -10", frequencies almost unchanged
@@ -179,9 +180,28 @@ def test_estimate_is_the_state_the_force_came_from() -> None:
 
 
 def test_saturation_clips_and_feeds_the_observer() -> None:
+    """The observer is fed the force applied, not the command: its estimates follow the documented
+    recursion propagated by hand with the clipped force, and part from the one fed the command."""
     c = DigitalController(design(), saturation=0.5)
-    forces = [c.step(np.array([1e-2 * np.cos(k / 5)]))[0] for k in range(400)]
+    ys = [np.array([1e-2 * np.cos(k / 5)]) for k in range(400)]
+    forces, estimates = [], []
+    for y in ys:
+        forces.append(c.step(y)[0])
+        estimates.append(c.estimate)
     assert max(abs(f) for f in forces) == pytest.approx(0.5)
+
+    def by_hand(clip: bool) -> np.ndarray:
+        x, out = np.zeros(c.Ad.shape[0]), []
+        for y in ys:  # F_k = clip(-G_c xhat_k); xhat_k+1 = Ad xhat_k + Bd F_k + Ld (y_k - C_s xhat_k)
+            out.append(x)
+            command = -c.K @ x
+            force = np.clip(command, -0.5, 0.5) if clip else command
+            x = c.Ad @ x + c.Bd @ force + c.Ld @ (y - c.C @ x)
+        return np.array(out)
+
+    scale = np.abs(by_hand(True)).max()
+    assert np.allclose(estimates, by_hand(True), rtol=0, atol=1e-9 * scale)
+    assert np.abs(np.array(estimates) - by_hand(False)).max() > 1e-2 * scale  # the command would be told apart
 
 
 def test_step_is_cheap() -> None:

@@ -1,5 +1,7 @@
 """FE and modal plants: exactness of the ZOH stepping, energy, initial conditions."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy import linalg
@@ -52,7 +54,10 @@ def test_two_percent_damping_decays_energy_at_the_modal_rate():
         e.append(energy(plant))
     e = np.array(e)
     assert np.all(np.diff(e) <= 1e-12 * e[0])
-    omega1 = 3.7406 * BEAM.frequency_scale
+    # mode 1 independently of the FE code: the Euler-Bernoulli cantilever's beta_1 L = 1.87510407 with
+    # Southwell's in-plane rule omega^2 = omega_0^2 + (K_1 - 1) Omega^2, K_1 = 1.193 (Rayleigh, mode 1):
+    # lambda_1 = 3.755 at eta = 3, within 0.4 % of the FE value, far inside the 10 % asked below
+    omega1 = math.sqrt(1.87510407**4 + (1.193 - 1) * (SPIN.omega / BEAM.frequency_scale) ** 2) * BEAM.frequency_scale
     # the tip load excites mostly mode 1: energy ~ exp(-2 zeta omega t)
     assert e[-1] / e[0] == pytest.approx(np.exp(-2 * 0.02 * omega1 * 0.4), rel=0.1)
 

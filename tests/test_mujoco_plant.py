@@ -6,14 +6,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import mujoco
 import pytest
 
-from plants.beam import Beam, InputError, Spin
-from plants.fe_model import assemble, natural_frequencies
-from plants.fe_model import undamped_modes as fe_undamped_modes
-from plants.mujoco_plant import DEFAULT_SEGMENTS, MuJoCoPlant, modes, undamped_modes
-from plants.protocol import Impulse, ModalDisplacement, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field
+mujoco = pytest.importorskip("mujoco")  # the registry reports the plant unavailable; its tests skip cleanly
+
+from plants.beam import Beam, InputError, Spin  # noqa: E402
+from plants.fe_model import assemble, natural_frequencies  # noqa: E402
+from plants.fe_model import undamped_modes as fe_undamped_modes  # noqa: E402
+from plants.mujoco_plant import DEFAULT_SEGMENTS, MuJoCoPlant, modes, undamped_modes  # noqa: E402
+from plants.protocol import Impulse, ModalDisplacement, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field  # noqa: E402
 
 BEAM = Beam()
 SCALE = BEAM.frequency_scale
@@ -56,8 +57,9 @@ def test_modes_keys():
     assert set(result) >= {"lambda", "axial_lambda", "omega_rad_s", "hz"}
     assert result["axial_lambda"] == []
     assert len(result["lambda"]) == 5 and np.all(np.diff(result["lambda"]) > 0)
-    np.testing.assert_allclose(result["hz"], np.array(result["omega_rad_s"]) / (2 * math.pi))
-    np.testing.assert_allclose(result["lambda"], np.array(result["omega_rad_s"]) / SCALE)
+    # Hz against the FE model's own frequency at 48 elements (the chain converges to it as 1/N^2)
+    fe, _ = natural_frequencies(BEAM, 3.0 * SCALE, elements=48, count=1)
+    assert result["hz"][0] == pytest.approx(fe[0] * SCALE / (2 * math.pi), rel=5e-3)
     with pytest.raises(InputError):
         modes(spec_at(3.0), DEFAULT_SEGMENTS + 1)
 

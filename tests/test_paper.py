@@ -13,7 +13,8 @@ from controllers.analysis import spillover_shift
 from controllers.design import PAPER_INPUT_WEIGHT, design_controller
 from harness.cli import main
 from controllers.analysis import gains_report
-from plants.beam import Beam, spin_from
+from plants.beam import DESIGN_ELEMENTS, Beam, spin_from
+from plants.fe_model import natural_frequencies
 from plants.fe_plant import ModalPlant
 from plants.protocol import PlantSpec
 
@@ -41,8 +42,11 @@ def test_two_percent_damping_stabilises_every_scheme(label: str) -> None:
     r = report(label, 0.02)
     assert r["max_real_closed_loop"] < -1.0  # mode 1 at least ~zeta 0.02 * 206 rad/s
     assert r["max_real_sampled_loop"] < -1.0
-    # residual modes keep their material damping: spillover moves them by < 0.1 1/s
-    assert np.allclose(upper(r["residual_poles"]).real, [-0.02 * 11116.8, -0.02 * 16595.8], rtol=1e-3)
+    # residual modes keep their material damping: spillover moves them by < 0.1 1/s from the open-loop
+    # plant's -zeta omega_k (its modes 5 and 6 by the FE model's own undamped eigen analysis, not the loop's)
+    beam = Beam()
+    open_loop = natural_frequencies(beam, spin_from(beam).omega, elements=DESIGN_ELEMENTS, count=6)[0][4:] * beam.frequency_scale
+    assert np.allclose(upper(r["residual_poles"]).real, -0.02 * open_loop, rtol=0, atol=0.1)
 
 
 @pytest.mark.parametrize("label", ["scheme 1", "scheme 2", "Table 2"])
