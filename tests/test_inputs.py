@@ -44,6 +44,7 @@ CASES = {
     "gains --elements 100000": "--elements must be an integer in 1..200",
     "modes --eta 1e200": "beyond the small-strain models' limit",
     "modes --eta 1e6": "allowed up to",
+    "modes --eta=--": "invalid float value",
     "modes --hub-radius 1e300": "stretches this beam",
     "gains --input-weight 1e300": "input weight U must be a number in [1e-12, 1e+06]",
     "gains --observer-abscissa=-1e12": "observer abscissa must be a number in [-1000, 0)",

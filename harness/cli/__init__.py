@@ -31,6 +31,13 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
 
+    def _get_values(self, action, arg_strings):
+        # CPython < 3.13 drops a lone "--" given as a value (--eta=--) and hands the option [] (found by
+        # the fuzz tier): convert it as the value it is, so its type refuses it in one line
+        if action.nargs is None and arg_strings == ["--"]:
+            return self._get_value(action, "--")
+        return super()._get_values(action, arg_strings)
+
 
 def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     """All commands with their help; only the selected command's module is imported."""
