@@ -56,6 +56,22 @@ def test_spinning_modes_match_the_fe_model_with_coriolis():
     assert exudyn[0] == pytest.approx(3.7394, abs=2e-4)
 
 
+@pytest.mark.crosssim
+def test_calibrated_damping_is_the_time_domain_decay():
+    """The calibration's 2 % on mode 1 (set through Exudyn's eigen solver) measured without it: the
+    log-decrement of the free tip response integrated by Exudyn (higher modes, 13 % and more, gone
+    after 30 ms), against mode 1 of the 48-element FE model. Measured: 0.019994."""
+    plant = ExudynPlant(PlantSpec(spin=SPIN, damping_ratio=0.02))
+    tip = np.abs(tip_history(plant, TipLoad(), 2400))  # 0.12 s, about 4 periods of mode 1
+    plant.close()
+    t = np.arange(tip.size) * plant.spec.control_period
+    peaks = np.flatnonzero((tip[1:-1] > tip[:-2]) & (tip[1:-1] >= tip[2:])) + 1
+    peaks = peaks[t[peaks] > 0.03]
+    decay = -np.polyfit(t[peaks], np.log(tip[peaks]), 1)[0]
+    omega1 = natural_frequencies(BEAM, SPIN.omega, elements=48, count=1)[0][0] * BEAM.frequency_scale
+    assert peaks.size >= 4 and decay / omega1 == pytest.approx(0.02, rel=0.02)
+
+
 def test_damping_is_calibrated_on_the_first_mode():
     spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
     zeta = modes(spec, 4)["zeta"]
