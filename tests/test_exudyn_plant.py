@@ -58,10 +58,10 @@ def test_spinning_modes_match_the_fe_model_with_coriolis():
 
 @pytest.mark.crosssim
 def test_calibrated_damping_is_the_time_domain_decay():
-    """The calibration's 2 % on mode 1 (set through Exudyn's eigen solver) measured without it: the
+    """The Kelvin-Voigt calibration's 2 % on mode 1 (set through Exudyn's eigen solver) measured without it: the
     log-decrement of the free tip response integrated by Exudyn (higher modes, 13 % and more, gone
     after 30 ms), against mode 1 of the 48-element FE model. Measured: 0.019994."""
-    plant = ExudynPlant(PlantSpec(spin=SPIN, damping_ratio=0.02))
+    plant = ExudynPlant(PlantSpec(spin=SPIN, damping_ratio=0.02, damping_model="kelvin-voigt"))
     tip = np.abs(tip_history(plant, TipLoad(), 2400))  # 0.12 s, about 4 periods of mode 1
     plant.close()
     t = np.arange(tip.size) * plant.spec.control_period
@@ -72,15 +72,15 @@ def test_calibrated_damping_is_the_time_domain_decay():
     assert peaks.size >= 4 and decay / omega1 == pytest.approx(0.02, rel=0.02)
 
 
-def test_damping_is_calibrated_on_the_first_mode():
-    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+def test_kelvin_voigt_damping_is_calibrated_on_the_first_mode():
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02, damping_model="kelvin-voigt")
     zeta = modes(spec, 4)["zeta"]
-    assert zeta[0] == pytest.approx(0.02, rel=1e-5)
+    assert zeta[0] == pytest.approx(0.02, rel=2e-3)  # modal ratio; the complex eigenvalue adds Coriolis coupling
     # stiffness-proportional (Kelvin-Voigt) damping grows roughly with frequency: 12.6, 36, 72 %
     assert 0.1 < zeta[1] < zeta[2] < zeta[3] < 1.0
     assert kelvin_voigt_beta(spec) > 0.0
-    assert kelvin_voigt_beta(PlantSpec(spin=SPIN)) == 0.0
-    assert modes(PlantSpec(spin=SPIN), 4)["zeta"] == [0.0] * 4
+    assert kelvin_voigt_beta(PlantSpec(spin=SPIN, damping_ratio=0.02)) == 0.0  # the modal law acts as forces
+    assert modes(PlantSpec(spin=SPIN), 4)["zeta"] == pytest.approx([0.0] * 4, abs=1e-9)
 
 
 @pytest.mark.crosssim
@@ -169,7 +169,7 @@ def test_runs_are_bit_identical_and_plants_independent():
     assert np.array_equal(np.array(yb), alone_b)
 
 
-@pytest.mark.parametrize("force, reason", [(1e7, "Newton"), (1e9, "beyond the bound")])
+@pytest.mark.parametrize("force, reason", [(1e7, "Newton"), (1e6, "beyond the bound")])
 def test_absurd_force_raises_plant_diverged_and_reset_recovers(force, reason, capfd):
     plant = ExudynPlant(PlantSpec(spin=SPIN))
     y0, _ = plant.reset(TipLoad())

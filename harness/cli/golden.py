@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--plants must include every plant of validate --quick ({' '.join(DEFAULT_PLANTS)}); "
                          f"missing {' '.join(missing)}")
     with tempfile.TemporaryDirectory() as tmp:
-        payload, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
+        payload, _, _ = validation(list(args.plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp))
     if payload["unavailable"]:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
         return 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.cli.options import add_study_argument, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
 from harness.closed_loop.scenario import ALL_SCHEMES, Scenario
 from plants.beam import SPIN_PROFILES, InputError
 from plants.protocol import DEFAULT_TIP_LOAD
@@ -18,6 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", help=f"{' | '.join(PLANTS)} (default {d.plant})")
     parser.add_argument("--scheme", help=f"{' | '.join(ALL_SCHEMES)} (default {d.scheme})")
     parser.add_argument("--damping", type=float, help=f"plant material damping ratio (default {d.damping:g})")
+    add_damping_model_argument(parser, default=None)
     parser.add_argument("--duration", type=float, help=f"simulated seconds (default {d.duration:g})")
     parser.add_argument("--initial", help=f"tip-load[:FORCE_N] | tip-deflection:D[L] | mode:K | impulse:NODE | rest "
                                           f"(default {d.initial}, {DEFAULT_TIP_LOAD:g} N)")
@@ -67,6 +68,12 @@ def run(args: argparse.Namespace) -> int:
               f"tip RMS {millimetres(summary['tip_rms_first'])} mm -> {millimetres(summary['tip_rms_last'])} mm, "
               f"peak force {summary['peak_force']:.3g} N, {'stable' if summary['stable'] else 'NOT stable'}{diverged}; "
               f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
+        growth = ("not resolved by this run" if summary["growth_rate"] is None
+                  else f"{summary['growth_rate']:+.3g} +- {summary['growth_resolution']:.2g} 1/s")
+        print(f"spectral abscissa {summary['spectral_abscissa']:+.6g} 1/s as integrated, {summary['physics_abscissa']:+.6g} 1/s "
+              f"physics; simulated residual-energy growth {growth}"
+              + ("; THE INTEGRATOR DECIDES THE VERDICT" if summary["integrator_decides"] else "")
+              + ("; the simulation DISAGREES with the linear verdict" if summary["verdicts_disagree"] else ""))
         print(f"recording: {rrd}  (open with: rerun {rrd})")
     if result.interrupted:
         print("interrupted: the recording and summary hold what ran", file=sys.stderr)

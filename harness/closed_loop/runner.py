@@ -14,17 +14,17 @@ import numpy as np
 
 from controllers.design import Design, design_controller, spin_designed_at
 from controllers.runtime import DigitalController
-from controllers.analysis import energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
+from controllers.analysis import STABILITY_MARGIN, energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from controllers.scheduling import SCHEDULED, Schedule, controller_for, schedule
+from harness.closed_loop.growth import Growth, envelope_growth
 from harness.closed_loop.projection import ModalProjector
 from harness.closed_loop.scenario import Scenario
 from plants.beam import Beam, Layout, Spin
+from plants.linearisation import physics_period
 from plants.protocol import Linearisation, Plant, PlantDiverged, check_finite
 from plants.registry import make_plant
 
-
-STABILITY_MARGIN = 1e-8  # 1/s: log|z|/T of the sampled loop is exact to ~1e-11 here
-ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy, first to last 10 %
+ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy after a spin-up's ramp, first to last 10 %
 
 
 @dataclass
@@ -44,7 +44,9 @@ class RunResult:
     diverged: PlantDiverged | None = None
     interrupted: bool = False
     physics_step: float = 0.0
-    spectral_abscissa: float | None = None  # of the sampled closed loop, linear plants only [1/s]
+    spectral_abscissa: float | None = None  # of the sampled closed loop on the plant's linearisation as integrated [1/s]
+    physics_abscissa: float | None = None  # the same loop on the plant's continuous physics (exact ZOH) [1/s]
+    growth: Growth | None = None  # of the simulated residual-mode energy (the time-domain cross-check)
 
     @property
     def steps(self) -> int:
@@ -63,15 +65,13 @@ class RunResult:
         else:  # shorter than two periods of mode 1: no first and last RMS to compare (null)
             rms_first = rms_last = None
         finished = self.diverged is None and not self.interrupted
-        stable = finished and self.spectral_abscissa is not None and self.spectral_abscissa <= STABILITY_MARGIN
-        if self.spectral_abscissa is None or self.scenario.spin_up:
-            # Nonlinear plants, and any spin-up: the vibration energy must not grow over the run after the
-            # ramp. A spin-up's loop is time-varying during the ramp, and the abscissa (of the loop at the
-            # final spin) holds after it only, so a linear plant needs both.
-            energy = self.vibration_energy[self.time > self.scenario.spin_up] if self.scenario.spin_up else self.vibration_energy
-            window = max(1, len(energy) // 10)
-            settles = energy.size > 0 and np.mean(energy[-window:]) <= ENERGY_GROWTH * np.mean(energy[:window])
-            stable = finished and settles and (self.spectral_abscissa is None or stable)
+        stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
+        if self.scenario.spin_up:
+            # A spin-up's loop is time-varying during the ramp, and the abscissa (of the loop at the final
+            # spin) holds after it only: the vibration energy must also not grow after the ramp.
+            energy = self.vibration_energy[self.time > self.scenario.spin_up]
+            tenth = max(1, len(energy) // 10)
+            stable = stable and energy.size > 0 and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
         s = self.scenario
         return {
             "plant": s.plant,
@@ -79,8 +79,15 @@ class RunResult:
             "damping": s.damping,
             "initial": s.initial,
             "eta": s.eta,
+            "damping_model": s.damping_model,
             "stable": bool(stable),
+            "linear": s.saturation is None,  # saturated: the verdict holds only where the limit is inactive
             "spectral_abscissa": self.spectral_abscissa,
+            "physics_abscissa": self.physics_abscissa,
+            "integrator_decides": bool((self.spectral_abscissa <= STABILITY_MARGIN) != (self.physics_abscissa <= STABILITY_MARGIN)),
+            "growth_rate": self.growth.rate if math.isfinite(self.growth.rate) else None,  # None: not resolved
+            "growth_resolution": self.growth.resolution if math.isfinite(self.growth.rate) else None,
+            "verdicts_disagree": bool(finished and self.growth.disagrees(self.spectral_abscissa)),
             "diverged": self.diverged is not None,
             "interrupted": self.interrupted,
             "diverged_at": None if self.diverged is None else self.diverged.time,
@@ -141,13 +148,16 @@ class TimeLimitReached(PlantDiverged):
     """The run's wall-time limit (``deadline``) ran out; what ran is kept, as on a divergence."""
 
 
-def sampled_loop_abscissa(scenario: Scenario, lin: Linearisation | None, controller: DigitalController) -> float | None:
-    """Spectral abscissa [1/s] of the plant's linearisation closed by the digital controller, with
-    the gain mismatches; None for a saturated loop (not linear) or a plant without a linear model."""
-    if scenario.saturation is not None or lin is None:
-        return None
-    z = transition_poles(lin.Phi, lin.Gamma * scenario.actuator_gain, scenario.sensor_gain * lin.C, controller)
-    return sampled_abscissa(z, scenario.control_period)
+def loop_abscissae(scenario: Scenario, lin: Linearisation, controller: DigitalController) -> tuple[float, float]:
+    """Spectral abscissae [1/s] of the digital loop closed around the plant's linearisation, as
+    the plant integrates and as continuous physics (exact ZOH), with the gain mismatches; the
+    force limit is left out (it is inactive near the steady state)."""
+    period = scenario.control_period
+    abscissae = []
+    for Phi, Gamma, C in ((lin.Phi, lin.Gamma, lin.C), physics_period(lin, period) or (lin.Phi, lin.Gamma, lin.C)):
+        z = transition_poles(Phi, Gamma * scenario.actuator_gain, scenario.sensor_gain * C, controller)
+        abscissae.append(sampled_abscissa(z, period))
+    return abscissae[0], abscissae[1]
 
 
 def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: Design | None = None,
@@ -167,7 +177,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
     lin = plant.linearise()
-    abscissa = sampled_loop_abscissa(scenario, lin, controller)  # before the run: the steady state
+    abscissa, physics = loop_abscissae(scenario, lin, controller)  # before the run: the steady state
     started = time.perf_counter()
     try:
         try:
@@ -176,7 +186,7 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
             record = _unstarted(plant, controller, error)
         else:
             controller.reset()
-            if lin is not None and lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
+            if lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
                 record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller,
                                      noise, deadline)
             else:
@@ -206,6 +216,8 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
         interrupted=record.interrupted,
         physics_step=plant.physics_step,
         spectral_abscissa=abscissa,
+        physics_abscissa=physics,
+        growth=envelope_growth(record.time, residual, 2 * math.pi / energy_design.model.omega[0]),
     )
 
 
