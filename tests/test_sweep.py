@@ -77,7 +77,7 @@ def test_point_over_its_time_limit_is_a_row_with_its_error():
 SMALL = """
 name = "small"
 [base]
-duration = 0.01
+duration = 0.07   # two periods of mode 1 at rest: the tip-RMS reduction needs them (shorter runs: null)
 [simulate]
 recordings = 1
 [simulate.grid]
