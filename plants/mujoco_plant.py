@@ -46,7 +46,7 @@ import numpy as np
 from scipy import linalg
 
 from plants import hermite, protocol
-from plants.beam import InputError, require_positive
+from plants.beam import MAX_SEGMENTS, InputError, require_positive
 from plants.damping import damping_matrix
 from plants.linearisation import hold, mode_damping, second_order
 from plants.protocol import (
@@ -105,6 +105,12 @@ _STEP_EPS = 1e-7  # mjd_transitionFD's perturbation of the one-step map (centred
 _NEWTON_TOL = 1e-12  # relative joint-angle update that ends the static solve
 
 
+def check_segments(segments) -> int:
+    if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or not 2 <= segments <= MAX_SEGMENTS:
+        raise InputError(f"segment count must be an integer in 2..{MAX_SEGMENTS}, got {segments!r}")
+    return int(segments)
+
+
 @dataclass(frozen=True)
 class Chain:
     """Geometry of the RFE chain: spring positions and rigid-body lengths from the root."""
@@ -116,8 +122,7 @@ class Chain:
 
     @classmethod
     def rfe(cls, spec: PlantSpec, segments: int) -> Chain:
-        if not (isinstance(segments, (int, np.integer)) and segments >= 2):
-            raise InputError(f"segment count must be an integer >= 2, got {segments!r}")
+        check_segments(segments)
         L = spec.beam.length
         l = L / segments
         spring_x = (np.arange(segments) + 0.5) * l
@@ -531,6 +536,7 @@ def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS, 
     axial modes. "zeta": each mode's damping ratio in the continuous physics (the spec's damping
     law); "zeta_integrated", "integrator_decay_rate" [1/s] and "integrator_frequency_error": the
     same mode in MuJoCo's one-step map at the plant's physics step."""
+    check_segments(segments)
     if not (isinstance(count, (int, np.integer)) and 1 <= count <= segments):
         raise InputError(f"count must be an integer in 1..{segments} (the chain's modes), got {count!r}")
     plant = MuJoCoPlant(spec, segments=segments, **plant_options)

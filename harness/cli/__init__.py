@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 os.environ.setdefault("EXUDYN_NO_USER_SETTINGS", "1")
@@ -31,6 +32,13 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
 
+    def _get_values(self, action, arg_strings):
+        # CPython < 3.13 drops a lone "--" given as a value (--eta=--) and hands the option [] (found by
+        # the fuzz tier): convert it as the value it is, so its type refuses it in one line
+        if action.nargs is None and arg_strings == ["--"]:
+            return self._get_value(action, "--")
+        return super()._get_values(action, arg_strings)
+
 
 def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     """All commands with their help; only the selected command's module is imported."""
@@ -56,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as error:
         print(f"python -m harness {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`| head`): quiet, as any Unix tool, with SIGPIPE's status
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the interpreter's final flush is quiet too
+        return 128 + signal.SIGPIPE
     except KeyboardInterrupt:
         print(f"python -m harness {args.command}: interrupted; results written so far are kept", file=sys.stderr)
         return 130

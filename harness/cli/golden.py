@@ -15,8 +15,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from harness.output.artifacts import output_dir, write_text
+from harness.cli.options import check_plants
+from harness.output.artifacts import json_text, output_dir, write_text
 from harness.validation.golden import GOLDEN, KERNELS, SPREAD, THREADS, compare, golden_values, measure_spread, spread_table
+from plants.beam import InputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from harness.validation.run import DEFAULT_PLANTS
+
+    missing = [p for p in DEFAULT_PLANTS if p not in check_plants("--plants", args.plants or list(DEFAULT_PLANTS))]
+    if missing:  # both files cover the whole `validate --quick`: a subset would drop the others' values
+        raise InputError(f"--plants must include every plant of validate --quick ({' '.join(DEFAULT_PLANTS)}); "
+                         f"missing {' '.join(missing)}")
     return measure(args.plants) if args.spread else regenerate(args.plants)
 
 
@@ -42,7 +50,7 @@ def regenerate(plants: list[str] | None) -> int:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
         return 1
     old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else None
-    write_text(GOLDEN, json.dumps(golden_values(payload), indent=1) + "\n")
+    write_text(GOLDEN, json_text(golden_values(payload), indent=1) + "\n")
     if old is not None:
         moved = compare(old, payload, json.loads(SPREAD.read_text())["spread"] if SPREAD.exists() else {})
         print("\n".join(moved) if moved else "no golden value moved")
@@ -71,9 +79,9 @@ def measure(plants: list[str] | None) -> int:
             samples[f"{kernel}, {threads} thread{'s' * (threads > 1)}"] = golden_values(json.loads((out / "validation.json").read_text()))
             print(f"{number}/{len(environments)} OPENBLAS_CORETYPE={kernel} OPENBLAS_NUM_THREADS={threads} done", file=sys.stderr)
     samples_file = output_dir("logs/golden-spread") / "samples.json"  # the raw values, to re-derive the spread
-    samples_file.write_text(json.dumps(samples, indent=1) + "\n")
+    write_text(samples_file, json_text(samples, indent=1) + "\n")
     spread = measure_spread(samples)
-    write_text(SPREAD, json.dumps({
+    write_text(SPREAD, json_text({
         "about": "largest difference of each golden value over the environments (python -m harness golden --spread); "
                  "harness/validation/golden.py makes the tolerances of it",
         "environments": [{"OPENBLAS_CORETYPE": k, "OPENBLAS_NUM_THREADS": t} for k, t in environments],

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -13,9 +12,11 @@ from harness.cli.options import (
     beam_from_args,
     check_elements,
     is_default_beam,
+    refuse_inapplicable,
     spin_from_args,
 )
-from plants.beam import InputError
+from harness.output.artifacts import json_text
+from plants.beam import DESIGN_ELEMENTS, InputError
 from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
 
 PLANTS = ("fe", "exudyn", "mujoco")
@@ -27,9 +28,9 @@ PER_MODE = ("zeta", "zeta_integrated", "integrator_decay_rate", "integrator_freq
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(PLANTS)} (default fe)")
-    add_beam_arguments(parser)
-    parser.add_argument("--segments", type=int, default=24, help="rigid segments of the mujoco chain (default 24)")
-    parser.add_argument("--axial", action=argparse.BooleanOptionalAction, default=True, help="keep the axial DOFs (FE only; default on)")
+    add_beam_arguments(parser, elements=None)
+    parser.add_argument("--segments", type=int, help="mujoco only: rigid segments of the chain (default: the plant's, 24)")
+    parser.add_argument("--axial", action=argparse.BooleanOptionalAction, help="fe only: keep the axial DOFs (default on)")
     parser.add_argument("--count", type=int, default=10, help="bending modes to list (default 10)")
     parser.add_argument("--damping", type=float, default=PAPER_DAMPING,
                         help=f"material damping ratio for the zeta column (default {PAPER_DAMPING:g})")
@@ -38,23 +39,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def frequencies(args: argparse.Namespace) -> dict:
-    beam = beam_from_args(args)
-    spin = spin_from_args(beam, args)
-    check_elements(args.elements)
     if args.plant not in PLANTS:
         raise InputError(f"--plant must be one of {', '.join(PLANTS)}, got {args.plant!r}")
+    refuse_inapplicable(args.plant, "plant", {"--elements": (args.elements, ("fe", "exudyn")),
+                                              "--segments": (args.segments, ("mujoco",)),
+                                              "--axial/--no-axial": (args.axial, ("fe",))})
+    beam = beam_from_args(args)
+    spin = spin_from_args(beam, args)
+    if args.elements is not None:
+        check_elements(args.elements)
     if args.count < 1:
         raise InputError(f"--count must be an integer >= 1, got {args.count}")
     from plants.protocol import PlantSpec
-    from plants.registry import plant_modes
+    from plants.registry import plant_default, plant_modes
 
     spec = PlantSpec(beam=beam, spin=spin, damping_ratio=args.damping, damping_model=args.damping_model)
-    options = {"fe": {"elements": args.elements, "axial": args.axial}, "exudyn": {"elements": args.elements},
-               "mujoco": {"segments": args.segments}}[args.plant]
+    given = {"fe": {"elements": args.elements, "axial": args.axial}, "exudyn": {"elements": args.elements},
+             "mujoco": {"segments": args.segments}}[args.plant]
+    options = {k: v for k, v in given.items() if v is not None}  # the rest: the plant's own defaults
+    if args.plant == "fe":
+        options.setdefault("elements", DESIGN_ELEMENTS)  # the paper's design mesh, Table 1 beside it
     result = plant_modes(args.plant, spec, args.count, **options)
     bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
-    axial_flag = args.axial if args.plant == "fe" else args.plant == "exudyn"
-    elements = args.segments if args.plant == "mujoco" else args.elements
+    axial_flag = args.axial is not False if args.plant == "fe" else args.plant == "exudyn"
+    name = "segments" if args.plant == "mujoco" else "elements"
+    elements = options.get(name, plant_default(args.plant, name))
     scale = beam.frequency_scale
     omega = bending * scale
     return {
@@ -84,7 +93,7 @@ def _flapwise_reference(beam, eta: float, elements: int, count: int) -> np.ndarr
 def run(args: argparse.Namespace) -> int:
     result = frequencies(args)
     if args.json:
-        print(json.dumps(result))
+        print(json_text(result))
         return 0
     print(
         f"{result['plant']} model, {result['plane']} bending, "
@@ -99,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     elif is_default_beam(beam.with_plane("inplane")) and abs(result["eta"] - 3.0) < 1e-9:
         paper = ("Table 1, eta = 3", TABLE1_ETA3)
     rotating_paper = paper is not None and paper[1] is TABLE1_ETA3 and beam.plane == "inplane"
-    flapwise = _flapwise_reference(beam, result["eta"], args.elements, len(result["lambda"])) if rotating_paper else None
+    flapwise = _flapwise_reference(beam, result["eta"], result["elements"], len(result["lambda"])) if rotating_paper else None
     header = f"{'mode':>4} {'lambda':>11} {'omega [rad/s]':>14} {'f [Hz]':>11} {'zeta':>8} {'integrator [1/s]':>17}"
     if paper:
         header += f" {paper[0]:>17} {'difference':>11}"

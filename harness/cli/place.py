@@ -8,7 +8,6 @@ node 3, tip sensor) placed among them. Writes placement.md, placement.json and h
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
@@ -39,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.output.artifacts import output_dir
+    from harness.output.artifacts import json_text, output_dir
     from harness.placement.advisor import place
     from harness.placement.report import payload, statement, table, write_report
     from harness.validation.run import machine_cores
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     written = write_report(out, placement, args.top)
     if args.json:
         summary = payload(placement, args.top)
-        print(json.dumps({k: v for k, v in summary.items() if k != "rows"}))
+        print(json_text({k: v for k, v in summary.items() if k != "rows"}))
         return 0
     print("\n".join(table(placement, placement.rows[: args.top])))
     print()

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from harness.cli.options import check_workers
 from harness.sweep.execute import FLUSH_ROWS, FLUSH_SECONDS
 
 FAILURES_NAMED = 10  # failed points named on stderr (all of them are in the results)
@@ -48,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
                                       write_summary)
     from harness.sweep.spec import load_sweep
 
+    check_workers(args.workers)
     if args.flush_rows < 1:
         raise InputError(f"--flush-rows must be an integer >= 1, got {args.flush_rows}")
     spec = load_sweep(args.file)

@@ -24,6 +24,8 @@ from plants.linearisation import physics_period
 from plants.protocol import Linearisation, Plant, PlantDiverged, check_finite
 from plants.registry import make_plant
 
+ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy after a spin-up's ramp, first to last 10 %
+
 
 @dataclass
 class RunResult:
@@ -50,11 +52,26 @@ class RunResult:
     def steps(self) -> int:
         return len(self.time) - 1
 
+    def rms_window(self) -> int:
+        """Samples of the first and last tip-RMS windows: a tenth of the run, at least one period of
+        mode 1 (its lowest along the spin path), so that neither depends on the phase of mode 1."""
+        period = mode1_period(self.scenario)
+        return max(len(self.tip) // 10, math.ceil(period / self.scenario.control_period - 1e-9))
+
     def summary(self) -> dict:
-        tenth = max(1, len(self.tip) // 10)
-        rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:tenth], self.tip[-tenth:]))
+        window = self.rms_window()
+        if 2 * window <= len(self.tip):
+            rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:window], self.tip[-window:]))
+        else:  # shorter than two periods of mode 1: no first and last RMS to compare (null)
+            rms_first = rms_last = None
         finished = self.diverged is None and not self.interrupted
         stable = finished and self.spectral_abscissa <= STABILITY_MARGIN
+        if self.scenario.spin_up:
+            # A spin-up's loop is time-varying during the ramp, and the abscissa (of the loop at the final
+            # spin) holds after it only: the vibration energy must also not grow after the ramp.
+            energy = self.vibration_energy[self.time > self.scenario.spin_up]
+            tenth = max(1, len(energy) // 10)
+            stable = stable and energy.size > 0 and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
         s = self.scenario
         return {
             "plant": s.plant,
@@ -77,6 +94,7 @@ class RunResult:
             "error": None if self.diverged is None else str(self.diverged),
             "tip_rms_first": rms_first,
             "tip_rms_last": rms_last,
+            "tip_rms_window_s": window * s.control_period,
             "peak_force": float(np.max(np.abs(self.force))) if self.force.size else 0.0,
             "residual_energy_last": float(self.residual_energy[-1]),
             "controlled_energy_last": float(self.controlled_energy[-1]),
@@ -85,6 +103,20 @@ class RunResult:
             "physics_step": self.physics_step,
             "control_period": s.control_period,
         }
+
+
+def mode1_period(scenario: Scenario) -> float:
+    """Period [s] of the plant's mode 1 at the lowest spin rate of its path (mode 1 rises with spin)."""
+    spec = scenario.plant_spec()
+    return _mode1_period(spec.beam, spec.spin.rate_range()[0])
+
+
+@functools.lru_cache(maxsize=64)
+def _mode1_period(beam: Beam, omega: float) -> float:
+    from plants.fe_model import natural_frequencies
+
+    lam = natural_frequencies(beam, omega, count=1)[0][0]
+    return 2 * math.pi / (lam * beam.frequency_scale)
 
 
 @functools.lru_cache(maxsize=64)
@@ -146,15 +178,19 @@ def run_closed_loop(scenario: Scenario, *, plant: Plant | None = None, design: D
     noise = scenario.sensor_noise * rng.standard_normal((n + 1, len(plant.spec.layout.sensor_x)))
     lin = plant.linearise()
     abscissa, physics = loop_abscissae(scenario, lin, controller)  # before the run: the steady state
-    y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
-    controller.reset()
     started = time.perf_counter()
     try:
-        if lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
-            record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller, noise,
-                                 deadline)
+        try:
+            y, info = plant.reset(scenario.initial_condition(), seed=scenario.seed)
+        except PlantDiverged as error:  # the start's own (static) solve failed: a divergence at t = 0
+            record = _unstarted(plant, controller, error)
         else:
-            record = _stepping_loop(scenario, plant, y, info, controller, noise, deadline)
+            controller.reset()
+            if lin.exact and controller.saturation is None and not controller.retunes:  # the one choice of loop
+                record = _fused_loop(scenario, plant.name, plant.spec.divergence_bound, lin, plant.snapshot(), controller,
+                                     noise, deadline)
+            else:
+                record = _stepping_loop(scenario, plant, y, info, controller, noise, deadline)
         fields = plant.nodal_fields(record.states).stack()
         wall = time.perf_counter() - started
     finally:
@@ -196,6 +232,12 @@ class _Record:
     states: np.ndarray  # plant snapshots, for nodal_fields
     diverged: PlantDiverged | None = None
     interrupted: bool = False
+
+
+def _unstarted(plant: Plant, controller: DigitalController, error: PlantDiverged) -> _Record:
+    """The one row of a run whose start failed: the plant's state as it stands, no measurement (NaN)."""
+    return _Record(np.zeros(1), np.full(1, np.nan), np.zeros((1, len(plant.spec.layout.actuator_x))),
+                   np.zeros((1, controller.estimate.size)), plant.snapshot()[None], diverged=error)
 
 
 def _stepping_loop(scenario: Scenario, plant: Plant, y: np.ndarray, info: dict, controller: DigitalController,

@@ -78,6 +78,12 @@ class Check:
         return row if self.damping is None else row | {"damping": self.damping}
 
 
+
+def checked_plants(plants) -> list[str]:
+    """The plants agreement() checks against the reference when these run (none without it)."""
+    return [p for p in TOLERANCES if p in plants] if REFERENCE in plants else []
+
+
 def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
     """``results``: (plant, scheme, damping) -> RunResult; ``modes``: plant -> damping -> the plant's
     mode table; ``loops``: (plant, scheme, damping) -> its loop margins (controllers.margins)."""

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from harness.closed_loop.scenario import ALL_SCHEMES  # noqa: E402
+from harness.output.artifacts import millimetres  # noqa: E402
 from harness.output.colours import plant_rgb  # noqa: E402
 from harness.paper.residual import claim_lines  # noqa: E402
 from harness.validation.agreement import DESIGNED_SCHEMES, MODES, REASONS, REFERENCE, TOLERANCES  # noqa: E402
@@ -266,8 +267,8 @@ def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=l
               "|---|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
         lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {'yes' if r['stable'] else '**no**'}"
-                     f"{_diverged_note(r)} | {r['tip_rms_first'] * 1e3:.4f} | "
-                     f"{r['tip_rms_last'] * 1e3:.4f} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
+                     f"{_diverged_note(r)} | {millimetres(r['tip_rms_first'])} | "
+                     f"{millimetres(r['tip_rms_last'])} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
     for section in sections:
         lines += ["", section]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
