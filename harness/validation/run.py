@@ -18,6 +18,7 @@ import os
 import queue as queues
 import signal
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -287,22 +288,24 @@ def _in_workers(jobs, duration: float, study, workers: int, show, finished) -> t
                 done[futures[future]] = job = future.result()
                 finished(job)
 
+    # Ctrl-C only sets a flag here: a KeyboardInterrupt raised inside the executor's own bookkeeping
+    # (a future's lock taken, not yet released) deadlocks its result thread against a worker
+    # writing its job (seen: a 14 MB result write blocked for good).
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
     try:
-        while pending:
+        while pending and not stop.is_set():
             collect(0.1)
-    except KeyboardInterrupt:
-        interrupted = True
-        for future in pending:
-            future.cancel()
-        for child in multiprocessing.active_children():  # in case only this process got the Ctrl-C
-            os.kill(child.pid, signal.SIGINT)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the running jobs hand back what ran: wait for them
-        try:
-            while pending:
+        if stop.is_set():
+            interrupted = True
+            for future in pending:
+                future.cancel()
+            for child in multiprocessing.active_children():  # in case only this process got the Ctrl-C
+                os.kill(child.pid, signal.SIGINT)
+            while pending:  # the running jobs hand back what ran: wait for them
                 collect(0.1)
-        finally:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
     finally:
+        signal.signal(signal.SIGINT, previous)
         pool.shutdown(wait=True, cancel_futures=True)
     interrupted = interrupted or any(job.interrupted for job in done.values())
     return done, interrupted
