@@ -69,7 +69,11 @@ def test_layouts_in_another_order_score_the_same() -> None:
     """Two actuators (and two sensors) given in either order: the same physics, the same figures."""
     p = problem((L6, LAYOUT.node_x(5), LAYOUT.node_x(9)), (TIP, LAYOUT.node_x(11)), 2, 2, plant="modal")
     one, two = evaluate(p, (0, 1), (0, 1)), evaluate(p, (1, 0), (1, 0))
-    for key in ("min_added_damping", "abscissa", "abscissa_undamped", "pbh_margin"):
+    # Not the abscissae: with two sensors the observer gain from pole placement is not unique, and
+    # the one found depends on the order of the outputs and on the BLAS kernel (measured with
+    # OPENBLAS_CORETYPE=Haswell: -11.69 against -11.82 1/s), so the spillover abscissa of a MIMO
+    # layout is not a function of the layout alone (the regulator, LQR, is unique).
+    for key in ("min_added_damping", "pbh_margin"):
         assert two[key] == pytest.approx(one[key], rel=1e-9, abs=1e-12), key
     assert sorted(two["added_damping"]) == pytest.approx(sorted(one["added_damping"]), rel=1e-9)
 
@@ -83,7 +87,7 @@ def test_paper_layout_figures_are_the_harness_own() -> None:
     scenario = Scenario()
     plant = make_plant("fe", scenario.plant_spec())
     expected = loop_abscissae(scenario, plant.linearise(), DigitalController(design_for(scenario)))[0]
-    assert row["abscissa"] == pytest.approx(expected, rel=1e-9)
+    assert row["abscissa"] == pytest.approx(expected, rel=1e-7)  # BLAS kernels move it 1.9e-9 (Haswell)
     assert row["abscissa"] < -5 and row["abscissa_undamped"] > 0  # README: -8.6 1/s at 2 %, +0.0039 undamped
     lin = p.plants[scenario.damping]  # the margins from the shared eigen-decomposition are the direct ones
     direct, _, _ = loop_margins(lin.Phi, lin.Gamma[:, [0]], lin.C[[0]], DigitalController(design_for(scenario)))
