@@ -5,16 +5,29 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
+from dataclasses import dataclass
 
 from plants.beam import InputError
 from plants.protocol import Plant, PlantSpec
 
-# name -> (module, plant class, module-level modes(spec, count) function)
+
+@dataclass(frozen=True)
+class PlantInfo:
+    """What the harness knows of a plant without importing its simulator."""
+
+    module: str
+    cls: str  # the plant class
+    modes: str  # the module-level modes(spec, count, **options) function
+    integrators: tuple[str, ...] = ()  # the names its ``integrator`` option takes (none: it has no such option)
+
+
 PLANTS = {
-    "fe": ("plants.fe_plant", "FEPlant", "fe_modes"),
-    "modal": ("plants.fe_plant", "ModalPlant", "modal_modes"),
-    "exudyn": ("plants.exudyn_plant", "ExudynPlant", "modes"),
-    "mujoco": ("plants.mujoco_plant", "MuJoCoPlant", "modes"),
+    "fe": PlantInfo("plants.fe_plant", "FEPlant", "fe_modes"),
+    "modal": PlantInfo("plants.fe_plant", "ModalPlant", "modal_modes"),
+    "exudyn": PlantInfo("plants.exudyn_plant", "ExudynPlant", "modes"),
+    # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums (tests/test_mujoco_plant.py holds them equal)
+    "mujoco": PlantInfo("plants.mujoco_plant", "MuJoCoPlant", "modes",
+                        integrators=("Euler", "implicitfast", "implicit", "RK4", "discrete")),
 }
 
 
@@ -22,39 +35,39 @@ class PlantUnavailable(RuntimeError):
     """The plant's simulator package failed to import."""
 
 
-def _member(name: str, which: int):
+def _member(name: str, which: str):
     if name not in PLANTS:
         raise InputError(f"plant must be one of {', '.join(PLANTS)}, got {name!r}")
-    module = PLANTS[name][0]
+    info = PLANTS[name]
     try:
-        return getattr(importlib.import_module(module), PLANTS[name][which])
+        return getattr(importlib.import_module(info.module), getattr(info, which))
     except ImportError as error:
         raise PlantUnavailable(f"{name} plant unavailable: {error}") from error
 
 
 def check_available(name: str) -> None:
     """PlantUnavailable when the plant's simulator package cannot be imported."""
-    _member(name, 1)
+    _member(name, "cls")
 
 
 def make_plant(name: str, spec: PlantSpec, **options) -> Plant:
-    return _member(name, 1)(spec, **options)
+    return _member(name, "cls")(spec, **options)
 
 
 def plant_modes(name: str, spec: PlantSpec, count: int = 6, **options) -> dict:
     """The plant's own modal analysis: {"lambda": [...], "axial_lambda": [...], ...}."""
-    return _member(name, 2)(spec, count, **options)
+    return _member(name, "modes")(spec, count, **options)
 
 
 def plant_default(name: str, option: str):
     """The default of one of the plant's keyword options (its constructor's, written once there)."""
-    return inspect.signature(_member(name, 1)).parameters[option].default
+    return inspect.signature(_member(name, "cls")).parameters[option].default
 
 
 def describe(name: str) -> str:
     """What the plant is, in one paragraph (its class docstring's first) with its default
     discretisation filled in, for documents that say what produced a result."""
-    cls = _member(name, 1)
+    cls = _member(name, "cls")
     defaults = {p.name: p.default for p in inspect.signature(cls).parameters.values()
                 if p.kind is p.KEYWORD_ONLY and p.default is not None and p.default is not p.empty}
     text = " ".join(inspect.getdoc(cls).split("\n\n")[0].split())

@@ -14,7 +14,7 @@ import pytest
 
 from harness.campbell.compute import campbell
 from harness.cli import main
-from harness.study.schema import Study
+from harness.model.study import Study
 
 ROOT = Path(__file__).resolve().parents[1]
 # Wright, Smith, Thresher and Wang (1982) as tabulated in Bir (2009), Table 3a (shared/notes/references.md):
@@ -107,9 +107,9 @@ def test_axial_mode_followed_through_bending_modes(plant, etas):
 def test_closed_loop_matches_the_runner_loop():
     """At the paper's spin the scheme-1 loop assembled here has the runner's abscissa (the same loop
     reached by the other path), and scheme off is the open loop."""
-    from harness.closed_loop.runner import design_for, loop_abscissae
-    from harness.closed_loop.scenario import Scenario
     from controllers.scheduling import controller_for
+    from harness.closed_loop.runner import design_for, loop_abscissae
+    from harness.model.scenario import Scenario
     from plants.registry import make_plant
 
     result = campbell(Study(), "fe", [0.0, 3.0], schemes=("rotating", "off"))

@@ -11,8 +11,8 @@ import pytest
 
 from controllers.scheduling import controller_for
 from harness.closed_loop.runner import design_for, feedforward_of, run_closed_loop
-from harness.closed_loop.scenario import Scenario
-from harness.study.schema import load_study
+from harness.model.scenario import Scenario
+from harness.model.study import load_study
 from harness.study.sections import frozen_spin_path
 from plants.beam import InputError
 

@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from harness.cli import build_parser
-from harness.study.schema import Study, parse_study
+from harness.model.study import Study, parse_study
 from harness.sweep.spec import AXES, parse_sweep
 from plants.beam import InputError
 

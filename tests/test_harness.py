@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.output.recording import SIGNAL_RATE, TIP, entity, read_scalars, stride, write_recording
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
+from harness.output.recording import SIGNAL_RATE, TIP, entity, read_scalars, stride, write_recording
 from plants.beam import Beam, InputError
 from plants.protocol import DEFAULT_CONTROL_PERIOD, NodalField, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field
 from plants.registry import PLANTS, make_plant

@@ -171,7 +171,7 @@ def test_a_start_that_diverges_is_a_recorded_divergence(tmp_path: Path) -> None:
     """A plant whose static start fails (MuJoCo's Newton solve, Exudyn's SolverError) ends the run as a
     divergence at t = 0: written, strict JSON, not a traceback; the plant is closed."""
     from harness.closed_loop.runner import run_closed_loop
-    from harness.closed_loop.scenario import Scenario
+    from harness.model.scenario import Scenario
     from plants.protocol import PlantDiverged
     from plants.registry import make_plant
 
@@ -209,9 +209,11 @@ def test_validate_refuses_a_plant_run_would_refuse_before_any_work(capsys, tmp_p
 
 def test_strict_fails_when_a_requested_plant_did_not_run(monkeypatch, capsys, tmp_path: Path) -> None:
     """Issue 24 (5): --strict with a plant that is not installed is refused before any work."""
+    from dataclasses import replace
+
     import plants.registry as registry
 
-    monkeypatch.setitem(registry.PLANTS, "mujoco", ("no_such_module_for_the_test", *registry.PLANTS["mujoco"][1:]))
+    monkeypatch.setitem(registry.PLANTS, "mujoco", replace(registry.PLANTS["mujoco"], module="no_such_module_for_the_test"))
     line = one_line_exit_2(["validate", "--plants", "fe", "mujoco", "--strict", "--duration", "0.005",
                             "--out", str(tmp_path / "out")], capsys)
     assert "--strict: mujoco plant unavailable" in line

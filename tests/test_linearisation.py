@@ -73,7 +73,7 @@ def _rotating_state(plant) -> tuple[np.ndarray, np.ndarray]:
 # to 2.8e-3; the continuous physics' exact hold misses by 10x more.
 @pytest.mark.parametrize("model", ["modal", "kelvin-voigt"])
 def test_exudyn_linearisation_follows_its_own_step(model):
-    from harness.closed_loop.scenario import Scenario, mode_shape
+    from harness.model.scenario import Scenario, mode_shape
 
     spec = PlantSpec(damping_ratio=0.02, damping_model=model)
     free = exudyn_plant._free(exudyn_plant.DEFAULT_ELEMENTS)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.long, pytest.mark.crosssim]
@@ -115,7 +115,7 @@ def test_long_beam_spin_up_every_plant_agrees_under_every_damping_law(law):
     hub). The README's figures are these."""
     from dataclasses import replace
 
-    from harness.study.schema import load_study
+    from harness.model.study import load_study
 
     study = load_study(ROOT / "studies" / "long_beam_spin_up.toml")
     runs = {}

@@ -10,7 +10,7 @@ from controllers.analysis import sampled_abscissa, transition_poles
 from controllers.margins import loop_margins
 from controllers.runtime import DigitalController
 from harness.closed_loop.runner import design_for
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from plants.registry import make_plant
 
 T = 1e-3

@@ -268,3 +268,11 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
     force = tip_force_for(lambda f: float(tip @ np.sin(np.cumsum(plant._static_deflection(f, omega)))), deflection, "mujoco")
     departure = force / linear - 1
     assert abs(departure) < 3e-3 if deflection < 0.01 else 0.02 < departure < 0.08
+
+
+def test_registry_names_the_integrators():
+    """The study check reads the integrator names from the registry (no MuJoCo import): the same as the plant's."""
+    from plants.mujoco_plant import INTEGRATORS
+    from plants.registry import PLANTS
+
+    assert PLANTS["mujoco"].integrators == tuple(INTEGRATORS)

@@ -13,15 +13,16 @@ from scipy.optimize import brentq
 
 from controllers.design import design_controller
 from controllers.margins import loop_margins
+from controllers.runtime import DigitalController
 from harness.cli import main
 from harness.closed_loop.runner import design_for, loop_abscissae
-from harness.closed_loop.scenario import Scenario
+from harness.model.candidates import Candidates
+from harness.model.scenario import Scenario
 from harness.placement.advisor import place
-from harness.placement.evaluate import Candidates, Problem, evaluate
+from harness.placement.evaluate import Problem, evaluate
 from harness.placement.rank import rank
 from plants.beam import Layout
 from plants.registry import make_plant
-from controllers.runtime import DigitalController
 
 LAYOUT = Layout()
 L6, TIP = LAYOUT.node_x(3), LAYOUT.node_x(13)  # the paper's actuator (x = L/6) and tip sensor

@@ -5,10 +5,10 @@ equal to its own mass), an independent Chebyshev solution of the rotating beam O
 
 from __future__ import annotations
 
+import beam_reference
 import numpy as np
 import pytest
 
-import beam_reference
 from plants.beam import Beam, InputError, Sections
 from plants.fe_model import assemble, natural_frequencies
 
@@ -211,7 +211,7 @@ def test_tapered_simulators_converge():
 # ---- the study schema, the command line and `modes` ----------------------------------------------
 
 def _study(tmp_path, text: str):
-    from harness.study.schema import load_study
+    from harness.model.study import load_study
     path = tmp_path / "s.toml"
     path.write_text(text)
     return load_study(path)
@@ -295,7 +295,8 @@ def test_tip_body_margins_of_the_paper_controller(capsys):
     Measured (eta = 3): bare design GM 58.3 dB, abscissa -8.61 1/s; with an unmodelled payload mu = 1
     GM 71.8 dB and -2.15 1/s (the controller still adds damping, less: mode 1 moved from its design
     frequency 207 to 106 rad/s); redesigned GM 51.9 dB, -4.51 1/s."""
-    from harness.study.schema import BeamTable, Study
+    from harness.model.study import Study
+    from harness.model.tables import BeamTable
     bare = Study().scenario(damping=0.02)
     rows = []
     for mu in (0.0, 0.1, 0.5, 1.0):

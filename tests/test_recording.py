@@ -14,10 +14,10 @@ import pytest
 from rerun.chunk import RrdReader
 
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
-from harness.output.colours import PLANT_COLOURS, plant_colour
+from harness.model.scenario import Scenario
 from harness.output import recording as rec
 from harness.output import viewer_check as vc
+from harness.output.colours import PLANT_COLOURS, plant_colour
 from harness.output.provenance import PACKAGES, REPOSITORY, provenance
 from plants.registry import PLANTS, describe
 

@@ -14,11 +14,11 @@ from scipy.optimize import brentq
 
 from controllers.margins import loop_margins
 from harness.cli import main
+from harness.closed_loop.delayed import abscissa_and_pole, delayed_hold, delayed_loop
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.robust.analysis import replay_task
 from harness.robust.bench import Bench, fe_model
-from harness.robust.loop import delayed_hold, delayed_loop, abscissa_and_pole
 from harness.robust.margins import parameter_margins
 from harness.robust.parameters import unit_ranges
 from harness.robust.worst import worst_case
@@ -221,8 +221,8 @@ def test_simulator_margins_on_a_real_dask_cluster_are_cached_by_trial(tmp_path, 
 def test_validate_robustness_section_has_every_plants_table(tmp_path):
     """validate --robustness's section (what `make validate` writes): FE, Exudyn and MuJoCo margin
     tables, the worst case replayed on each, the simulators' share of the margin."""
+    from harness.model.study import Study
     from harness.robust.validate import robustness_section
-    from harness.study.schema import Study
 
     text, payload = robustness_section(Study(), ["fe", "exudyn", "mujoco"], tmp_path, workers=2)
     for plant in ("fe", "exudyn", "mujoco"):

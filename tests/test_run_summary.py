@@ -12,7 +12,7 @@ import pytest
 
 import harness.closed_loop.runner as runner
 from harness.closed_loop.runner import design_for, mode1_period, run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from plants.fe_model import natural_frequencies
 from plants.protocol import PlantDiverged
 from plants.registry import make_plant

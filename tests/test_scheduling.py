@@ -11,8 +11,8 @@ from controllers.design import design_controller
 from controllers.runtime import DigitalController
 from controllers.scheduling import Schedule, ScheduledController, _continue_signs, flip_modes, schedule
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
-from harness.study.schema import load_study
+from harness.model.scenario import Scenario
+from harness.model.study import load_study
 from harness.study.sections import frozen_spin_path
 from plants.beam import Beam, InputError, Spin
 

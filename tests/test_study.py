@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
-from harness.study.schema import Setup, Study, load_study, parse_setup
+from harness.model.scenario import Scenario
+from harness.model.study import Study, load_study
+from harness.model.tables import Setup, parse_setup
 from plants.beam import Beam, InputError, Layout, Spin
 from tests.test_harness import harness_cli
 

@@ -1,9 +1,9 @@
-"""validate's verdict table and headlines (harness/validation/summary.py) on made-up payloads:
+"""validate's verdict table and headlines (harness/output/summary.py) on made-up payloads:
 each verdict, margin and failed check shows where a reader looks first."""
 
 import math
 
-from harness.validation.summary import count_line, headlines, summary_markdown, verdict_table
+from harness.output.summary import count_line, headlines, summary_markdown, verdict_table
 
 
 def _run(plant, scheme, damping, sigma, gm=58.0, pm=math.inf, modulus=0.9, first=1e-3, last=5e-4):

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.sweep.execute import Dataset, dask_client, run_sweep, simulate_point
 from harness.sweep.linear import plant_matrices, stability_rows
 from harness.sweep.spec import Point, load_sweep, parse_sweep

@@ -9,7 +9,7 @@ import pytest
 
 from harness.closed_loop.growth import envelope_growth
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.validation.agreement import agreement, numerical_damping
 from plants import exudyn_plant
 from plants.linear import zoh

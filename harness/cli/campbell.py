@@ -11,7 +11,7 @@ import sys
 import msgspec
 
 from harness.cli.options import add_damping_model_argument, add_study_argument, check_plants, study_from_args
-from harness.closed_loop.scenario import ALL_SCHEMES
+from harness.model.scenario import ALL_SCHEMES
 from plants.beam import PLANES, InputError
 
 DEFAULT_ETAS = tuple(float(e) for e in range(13))  # 0..12: the range of the published rotating-cantilever tables
@@ -76,7 +76,7 @@ def _etas(args: argparse.Namespace, scale: float) -> list[float]:
 
 def tables(args: argparse.Namespace) -> dict:
     from harness.campbell.compute import DEFAULT_COUNT, DEFAULT_ORDERS, campbell
-    from harness.study.schema import refuse_plant
+    from harness.model.study import refuse_plant
 
     check_plants("--plant", args.plant)
     for scheme in args.scheme:

@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def regenerate(plants: list[str] | None) -> int:
-    from harness.validation.run import DEFAULT_PLANTS, QUICK_DURATION, validation
+    from harness.model.defaults import QUICK_DURATION
+    from harness.validation.run import DEFAULT_PLANTS, validation
 
     with tempfile.TemporaryDirectory() as tmp:
         payload, _, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)

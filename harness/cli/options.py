@@ -85,7 +85,7 @@ def add_study_argument(parser: argparse.ArgumentParser) -> None:
 
 def study_from_args(args: argparse.Namespace):
     """The study named on the command line, validated; the default study without one."""
-    from harness.study.schema import Study, check_study, load_study
+    from harness.model.study import Study, check_study, load_study
 
     study = load_study(args.study) if args.study else Study()
     if getattr(args, "damping_model", None) is not None:  # the command line's law replaces the study's

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+
 import numpy as np
 
 from harness import stops
@@ -21,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from controllers.design import check_nyquist
-    from harness.closed_loop.scenario import Scenario
+    from harness.model.scenario import Scenario
     from harness.output.artifacts import output_dir
     from harness.paper.figures import plot_figures
     from harness.paper.report import write_report

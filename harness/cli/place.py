@@ -40,9 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import json_text, output_dir
+    from harness.parallel import machine_cores
     from harness.placement.advisor import place
     from harness.placement.report import payload, statement, table, write_report
-    from harness.validation.run import machine_cores
     from plants.beam import InputError
 
     for name in ("workers", "top"):

@@ -33,15 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
 
 
-def default_schemes(scenario) -> tuple[str, ...]:
-    from controllers.analysis import GAIN_SCHEMES
-    from controllers.scheduling import SCHEDULED
-
-    return (*GAIN_SCHEMES, SCHEDULED) if scenario.spin_up > 0 else GAIN_SCHEMES
-
-
 def check_schemes(schemes: list[str]) -> tuple[str, ...]:
-    from harness.closed_loop.scenario import ALL_SCHEMES
+    from harness.model.scenario import ALL_SCHEMES
     from harness.robust.parameters import check_names
     from plants.beam import InputError
 
@@ -53,7 +46,7 @@ def check_schemes(schemes: list[str]) -> tuple[str, ...]:
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import json_text, output_dir
     from harness.robust.parameters import PARAMETERS, check_names
-    from harness.robust.run import robustness
+    from harness.robust.run import default_schemes, robustness
     from plants.beam import InputError
 
     check_workers(args.workers)

@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controllers.feedforward import FEEDFORWARDS
 from harness import stops
 from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
-from controllers.feedforward import FEEDFORWARDS
-from harness.closed_loop.scenario import ALL_SCHEMES, Scenario
+from harness.model.scenario import ALL_SCHEMES, Scenario
 from plants.beam import SPIN_PROFILES, InputError
 from plants.protocol import DEFAULT_TIP_LOAD
 from plants.registry import PLANTS
-
 
 MISMATCH = {
     "ei_factor": "plant EI (and EA) / design EI",
@@ -90,9 +89,9 @@ def verdict(stable: bool | None, scenario: Scenario) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from harness.closed_loop.runner import run_closed_loop
     from harness.output.artifacts import json_text, millimetres, output_dir, run_label, save_arrays, write_json
     from harness.output.recording import write_recording
-    from harness.closed_loop.runner import run_closed_loop
 
     scenario = scenario_from_args(args)
     out = output_dir(args.out)

@@ -13,8 +13,10 @@ import sys
 
 from harness import stops
 from harness.cli.options import add_damping_model_argument, add_study_argument, check_plants, check_workers, study_from_args
-from harness.validation.agreement import REFERENCE, checked_plants
-from harness.validation.run import DEFAULT_PLANTS, DURATION, QUICK_DURATION, forked_map, machine_cores, validation
+from harness.model.defaults import DURATION, QUICK_DURATION, REFERENCE
+from harness.parallel import forked_map, machine_cores
+from harness.validation.agreement import checked_plants
+from harness.validation.run import DEFAULT_PLANTS, validation
 from plants.registry import PLANTS
 
 
@@ -36,11 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from harness.model.study import refuse_plant
     from harness.output.artifacts import output_dir, write_json
-    from harness.study.schema import refuse_plant
+    from harness.output.summary import count_line, verdict_table
     from harness.study.sections import setting, study_sections
     from harness.validation.report import agreement_table, write_report
-    from harness.validation.summary import count_line, verdict_table
     from plants.beam import InputError
     from plants.registry import PlantUnavailable, check_available
 

@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.analysis import STABILITY_MARGIN, energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from controllers.design import Design, design_controller, spin_designed_at
 from controllers.runtime import DigitalController
-from controllers.analysis import STABILITY_MARGIN, energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from controllers.scheduling import SCHEDULED, Schedule, controller_for, schedule
 from harness.closed_loop.growth import Growth, envelope_growth
 from harness.closed_loop.projection import ModalProjector
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from plants.beam import Beam, InputError, Layout, Spin
 from plants.linearisation import physics_period
 from plants.protocol import Linearisation, Plant, PlantDiverged, check_finite
@@ -183,7 +183,7 @@ def loop_abscissae(scenario: Scenario, lin: Linearisation, controller: DigitalCo
     the plant integrates and as continuous physics (exact ZOH), with the gain mismatches; the
     force limit is left out (it is inactive near the steady state)."""
     if scenario.delay:
-        from harness.robust.loop import delayed_abscissae
+        from harness.closed_loop.delayed import delayed_abscissae
 
         return delayed_abscissae(scenario, lin, controller)
     period = scenario.control_period
@@ -284,7 +284,7 @@ def _unstarted(plant: Plant, controller: DigitalController, error: PlantDiverged
 
 
 def _check_whole_delay(scenario: Scenario) -> None:
-    from harness.robust.loop import split_delay
+    from harness.closed_loop.delayed import split_delay
 
     whole, fraction = split_delay(scenario.delay, scenario.control_period)
     if fraction:
@@ -344,7 +344,7 @@ def _fused_loop(scenario: Scenario, name: str, bound: float, lin: Linearisation,
     output) runs per chunk of steps and keeps the rows before the first bad one, as stepping does."""
     n, period, nx = scenario.steps, scenario.control_period, x0.size
     if scenario.delay:  # the exact modified hold; the commands in flight are extra states after [x; xi]
-        from harness.robust.loop import delayed_hold, delayed_loop
+        from harness.closed_loop.delayed import delayed_hold, delayed_loop
 
         T = delayed_loop(delayed_hold(lin.A, lin.B, period, scenario.delay), lin.C, controller, scenario.actuator_gain,
                          scenario.sensor_gain)

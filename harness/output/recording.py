@@ -24,10 +24,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from harness.closed_loop.runner import RunResult, design_for, energy_basis
+from harness.model.defaults import REFERENCE
 from harness.output.artifacts import RUN_ARRAYS, millimetres, replaced_atomically
 from harness.output.colours import SCHEME_COLOURS, plant_colour, scheme_colour  # noqa: F401 (SCHEME_COLOURS: re-exported)
 from harness.output.provenance import provenance_lines
-from harness.validation.agreement import REFERENCE
 
 APPLICATION_ID = "rotating_beam_avc"
 TIMELINE = "sim_time"
@@ -452,7 +452,7 @@ def document(results: list[RunResult], layout: Layout, *, title: str, agreement:
     """Markdown, the answer first: the verdicts with their margins (``verdicts``: validation.json run
     rows) and the agreement count, failures and rows; then what was run (plants, scenario, beam,
     spin, layout, damping, rate) and the provenance. Tables are narrow enough for half the screen."""
-    from harness.validation.summary import COLUMNS, count_line, headlines, verdict_rows
+    from harness.output.summary import COLUMNS, count_line, headlines, verdict_rows
 
     first = results[0].scenario
     spec = first.plant_spec()

@@ -40,7 +40,7 @@ def simulate(design, damping: float, duration: float, period: float) -> Trace:
     """Run ``design``'s DigitalController against the 6-mode plant from the tip-load deflection,
     through the harness's runner (the same loop, projection and observer error as every plant)."""
     from harness.closed_loop.runner import energy_basis, run_closed_loop
-    from harness.closed_loop.scenario import Scenario
+    from harness.model.scenario import Scenario
 
     scenario = Scenario(plant="modal", scheme=design.scheme, damping=damping, duration=duration, control_period=period)
     basis = energy_basis(scenario)

@@ -58,7 +58,7 @@ def residual_claim(scenario=None) -> dict:
     from dataclasses import replace
 
     from harness.closed_loop.runner import design_for
-    from harness.closed_loop.scenario import Scenario
+    from harness.model.scenario import Scenario
     from plants.fe_plant import ModalPlant
 
     scenario = replace(Scenario() if scenario is None else scenario, damping=0.0, spin_up=0.0, spin_profile=Scenario.spin_profile)

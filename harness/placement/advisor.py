@@ -5,8 +5,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from harness.closed_loop.scenario import Scenario
-from harness.placement.evaluate import MIN_PBH_MARGIN, Candidates, Problem, evaluate, evaluate_all
+from harness.model.candidates import MIN_PBH_MARGIN, Candidates
+from harness.model.scenario import Scenario
+from harness.placement.evaluate import Problem, evaluate, evaluate_all
 from harness.placement.rank import gains, rank, rank_of
 
 

@@ -14,77 +14,36 @@ one BLAS thread each, the serial path too: results are the same bit for bit what
 from __future__ import annotations
 
 import functools
-import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from controllers.analysis import sampled_abscissa, transition_poles
-from controllers.design import (CONTROLLED_MODES, MIN_PARTICIPATION, PLANT_MODES, design_model, design_on_model, check_nyquist,
-                                participation, spin_designed_at)
+from controllers.design import (
+    CONTROLLED_MODES,
+    MIN_PARTICIPATION,
+    PLANT_MODES,
+    check_nyquist,
+    design_model,
+    design_on_model,
+    participation,
+    spin_designed_at,
+)
 from controllers.margins import PlantForm, loop_margins
 from controllers.runtime import DigitalController
-from harness.closed_loop.scenario import Scenario
+from harness.model.candidates import Candidates
+from harness.model.scenario import Scenario
+from harness.parallel import forked_map
 from plants.beam import DESIGN_ELEMENTS, InputError, Layout
 from plants.linearisation import physics_period
 from plants.protocol import Linearisation
 from plants.registry import make_plant
 
 SCHEMES = ("rotating", "nonrotating")  # the designed schemes: their gains depend on the layout
-# Default PBH threshold: a layout whose weakest controlled-mode participation (|phi_k(x)| over
-# the mode's peak along the beam) is below 1 % leans on a position near a node: on the paper's
-# beam that is within ~1 mm (0.1 % of L) of a node of mode 4, so a mounting error of that size
-# loses the mode, and the gains that damp it grow as 1 / participation. The report states the
-# distance for the beam at hand (node_distance).
-MIN_PBH_MARGIN = 0.01
 # the loop margins a SISO layout reports (controllers.margins.Margins fields)
 MARGINS = ("gain_margin_db", "gain_margin_down_db", "phase_margin_deg", "stability_margin")
-
-
-# Layouts designed in one run: each is a design and a closed loop (~10 ms), so 20,000 is minutes on a
-# few cores (every node, 2 actuators x 2 sensors: 6,084); the 511,225 of 4 x 4 would be hours.
-MAX_LAYOUTS = 20_000
-
-
-@dataclass(frozen=True)
-class Candidates:
-    """Candidate positions [m] of the actuators and sensors and how many of each a layout has."""
-
-    actuator_x: tuple[float, ...]
-    sensor_x: tuple[float, ...]
-    actuators: int = 1
-    sensors: int = 1
-
-    def __post_init__(self) -> None:
-        for role in ("actuator", "sensor"):
-            positions, count = getattr(self, f"{role}_x"), getattr(self, f"{role}s")
-            if not positions:
-                raise InputError(f"no {role} candidates: give at least one {role} position or node")
-            if not (isinstance(count, (int, np.integer)) and count >= 1):
-                raise InputError(f"{role} count must be an integer >= 1, got {count!r}")
-            if count > len(positions):
-                raise InputError(f"{count} {role}s asked for, but only {len(positions)} {role} candidate(s) given")
-            seen = set()
-            for x in positions:
-                if not math.isfinite(x):
-                    raise InputError(f"{role} candidate x = {x!r} m is not a finite number")
-                if x in seen:
-                    raise InputError(f"{role} candidate x = {x:g} m is given twice")
-                seen.add(x)
-
-        count = math.comb(len(self.actuator_x), self.actuators) * math.comb(len(self.sensor_x), self.sensors)
-        if count > MAX_LAYOUTS:
-            raise InputError(f"{count} candidate layouts (C({len(self.actuator_x)}, {self.actuators}) x "
-                             f"C({len(self.sensor_x)}, {self.sensors})); at most {MAX_LAYOUTS} are designed in one run: "
-                             "give fewer candidate nodes or positions, or fewer actuators or sensors per layout")
-
-    def layouts(self) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
-        """Every (actuator indices, sensor indices): combinations, each set once, in a fixed order."""
-        acts = itertools.combinations(range(len(self.actuator_x)), self.actuators)
-        sens = list(itertools.combinations(range(len(self.sensor_x)), self.sensors))
-        return [(a, s) for a in acts for s in sens]
 
 
 class Problem:
@@ -213,8 +172,6 @@ def _chunk(problem: Problem, layouts: list) -> list[dict]:
 
 def evaluate_all(problem: Problem, layouts: list, workers: int = 1) -> list[dict]:
     """evaluate() of every layout, in order, in up to ``workers`` forked processes."""
-    from harness.validation.run import forked_map
-
     size = max(1, math.ceil(len(layouts) / (4 * max(1, workers))))  # a few chunks per worker evens out the load
     chunks = [layouts[i : i + size] for i in range(0, len(layouts), size)]
     done = forked_map([functools.partial(_chunk, problem, chunk) for chunk in chunks], workers)

@@ -65,7 +65,7 @@ def plot_maps(out: Path, rows: list[dict], actuator_x: tuple[float, ...], sensor
     ``marks``: (row, label) drawn on every map (the best, the reference)."""
     import matplotlib.pyplot  # noqa: F401  (imported once, before the workers fork)
 
-    from harness.validation.run import forked_map
+    from harness.parallel import forked_map
 
     calls = [functools.partial(_plot, out / f"{stem}.png", stem, rows, actuator_x, sensor_x, actuator_nodes, sensor_nodes,
                                length, marks) for stem in MAPS]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.robust.bench import Bench, describe_pole, fe_model
 from harness.robust.margins import Margin, margins, relative
 from harness.robust.parameters import PARAMETERS, normalised, search_range

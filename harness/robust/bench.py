@@ -18,9 +18,9 @@ import numpy as np
 
 from controllers.analysis import STABILITY_MARGIN
 from controllers.scheduling import ScheduledController, controller_for
+from harness.closed_loop.delayed import abscissa_and_pole, delayed_hold, delayed_loop
 from harness.closed_loop.runner import design_for
-from harness.closed_loop.scenario import Scenario
-from harness.robust.loop import abscissa_and_pole, delayed_hold, delayed_loop
+from harness.model.scenario import Scenario
 from harness.robust.parameters import PARAMETERS, PLANT_PARAMETERS, perturbed
 from plants.fe_model import natural_frequencies
 

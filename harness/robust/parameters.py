@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from harness.closed_loop.scenario import MAX_DELAY_PERIODS, Scenario
+from harness.model.scenario import MAX_DELAY_PERIODS, Scenario
 from plants.beam import InputError
 
 

@@ -8,9 +8,18 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.robust.analysis import Runner, analyse, share_of_margin
 from harness.robust.parameters import PARAMETERS, search_range, unit_ranges
+
+
+def default_schemes(scenario) -> tuple[str, ...]:
+    """The schemes `robust` and validate's section run unless told: the gain schemes, and the scheduled
+    one on a spin-up."""
+    from controllers.analysis import GAIN_SCHEMES
+    from controllers.scheduling import SCHEDULED
+
+    return (*GAIN_SCHEMES, SCHEDULED) if scenario.spin_up > 0 else GAIN_SCHEMES
 
 
 @contextlib.contextmanager
@@ -28,8 +37,8 @@ def robustness(study, scenario: Scenario, plants: list[str], schemes: tuple[str,
                *, workers: int | None = None, scheduler: str | None = None, worst: bool = True, command: str = "",
                write: bool = True) -> tuple[dict, dict]:
     """(payload, written files)."""
+    from harness.parallel import machine_cores
     from harness.robust import report
-    from harness.sweep.execute import machine_cores
 
     started = time.perf_counter()
     ranges = unit_ranges(scenario, study.robustness.given())

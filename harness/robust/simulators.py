@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 
 
 class TrialCache:

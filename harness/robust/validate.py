@@ -13,9 +13,8 @@ SIMULATED = ("fe", "exudyn", "mujoco")
 
 def robustness_section(study, plants: list[str], out: Path, *, workers: int | None, skip: str | None = None) -> tuple[str, dict]:
     """(markdown section, its JSON); ``skip``: why it is not run."""
-    from harness.cli.robust import default_schemes
     from harness.robust import report
-    from harness.robust.run import robustness
+    from harness.robust.run import default_schemes, robustness
 
     heading = "## Robustness margins (design nominal, plant moved)"
     chosen = [p for p in SIMULATED if p in plants and "fe" in plants]

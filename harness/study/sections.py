@@ -23,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from harness.model.defaults import REFERENCE  # noqa: E402
 from harness.output.artifacts import save_figure  # noqa: E402
 from harness.output.colours import plant_rgb  # noqa: E402
 
@@ -31,7 +32,6 @@ THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossin
 # open loop, the mode-1 frequency and the tip force holding the start (geometric stiffening)
 METRICS = ("tip_rms_vs_fe", "frequency_vs_fe", "start_force_vs_fe")
 PATH_POINTS = 21  # frozen-spin rates along a spin-up profile
-REFERENCE = "fe"
 
 
 def setting(study) -> str | None:
@@ -93,7 +93,7 @@ def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarra
     from controllers.feedforward import static_force
     from controllers.scheduling import ScheduledController, controller_for
     from harness.closed_loop.runner import design_for, feedforward_of, loop_abscissae
-    from harness.closed_loop.scenario import Scenario
+    from harness.model.scenario import Scenario
     from plants.beam import Spin
     from plants.fe_model import spd_solve
     from plants.fe_plant import FEPlant, spin_loads

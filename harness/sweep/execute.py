@@ -32,6 +32,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from harness.closed_loop.runner import TimeLimitReached, design_for
+from harness.parallel import machine_cores
 from harness.sweep.linear import stability_rows
 from harness.sweep.spec import FIELD_TYPES, Point, SweepSpec
 from plants.beam import InputError
@@ -233,10 +234,6 @@ class Outcome:
     @property
     def points_per_s(self) -> float:
         return len(self.ran) / self.wall_s if self.wall_s > 0 else math.inf
-
-
-def machine_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 @contextmanager

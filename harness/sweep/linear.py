@@ -27,7 +27,7 @@ import numpy as np
 from controllers.analysis import continuous_closed_loop, discrete_closed_loop
 from controllers.runtime import DigitalController
 from harness.closed_loop.runner import STABILITY_MARGIN, design_for
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from harness.sweep.spec import Point
 from plants.beam import Beam
 from plants.fe_model import FEModel, SpinPieces, damping_matrix, planar_modes, spin_pieces
@@ -109,7 +109,7 @@ def loop_matrix(point: Point) -> np.ndarray:
     if point.method == "continuous":
         return continuous_closed_loop(loop, design_for(s))
     if s.delay:  # the plant's unmodelled delay through the exact modified hold
-        from harness.robust.loop import delayed_hold, delayed_loop
+        from harness.closed_loop.delayed import delayed_hold, delayed_loop
 
         return delayed_loop(delayed_hold(A, B, s.control_period, s.delay), C, controller_for(s), s.actuator_gain, s.sensor_gain)
     return discrete_closed_loop(loop, controller_for(s))

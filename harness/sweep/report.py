@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.closed_loop.scenario import SCHEMES, Scenario
+from harness.model.scenario import SCHEMES, Scenario
 from harness.output.artifacts import save_figure, write_text
 from harness.output.provenance import provenance_lines
 from harness.sweep.execute import Outcome
@@ -286,8 +286,8 @@ def worst_points(rows: list[dict], count: int) -> list[dict]:
 
 def record_worst(rows: list[dict], count: int, folder: Path) -> list[Path]:
     """Rerun the worst points locally and write one .rrd each (a sweep never records every point)."""
-    from harness.output.recording import write_recording
     from harness.closed_loop.runner import run_closed_loop
+    from harness.output.recording import write_recording
 
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("worst*.rrd"):

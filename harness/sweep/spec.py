@@ -3,7 +3,7 @@
     name = "spin_rate"             # optional; default: the file's stem
     per_point_limit = 120          # s of wall time per time-simulated point (default 120)
 
-    [base]                         # any Scenario field (harness/closed_loop/scenario.py), or rpm instead of eta
+    [base]                         # any Scenario field (harness/model/scenario.py), or rpm instead of eta
     study = "../studies/spin_up.toml"   # optional: a study file (relative to this file) the rest overrides
     duration = 0.1
 
@@ -42,8 +42,9 @@ from pathlib import Path
 import numpy as np
 
 from controllers.scheduling import SCHEDULED
-from harness.closed_loop.scenario import Scenario
-from harness.study.schema import load_study, parse_setup, read_toml
+from harness.model.scenario import Scenario
+from harness.model.study import load_study
+from harness.model.tables import parse_setup, read_toml
 from plants.beam import Beam, InputError
 from plants.fe_plant import FE_PLANT_ELEMENTS
 from plants.protocol import MAX_SEED

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DAMPINGS = (0.0, 0.02)
-REFERENCE = "fe"
+from harness.model.defaults import REFERENCE
+
 DESIGNED_SCHEMES = ("rotating", "nonrotating", "published", "scheduled")  # the schemes with a controller
 MODES = 6  # "the first six modes": 4 controlled, 2 residual
 NUMERICAL_DAMPING_BOUND = 0.25  # |sigma / sigma_FE - 1| at zeta = 0 beyond which a plant is flagged (the issue's)

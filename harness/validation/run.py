@@ -30,15 +30,10 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from harness import stops
+from harness.parallel import forked_map, machine_cores
 from harness.validation.agreement import MODES, agreement, numerical_damping
 
 DEFAULT_PLANTS = ("fe", "modal", "exudyn", "mujoco")
-DURATION = 0.5  # s: about 16 periods of mode 1
-QUICK_DURATION = 0.1
-
-
-def machine_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 @dataclass
@@ -102,10 +97,10 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
     the arrays, and return the validation.json payload, the runs and their loops
     ((plant, scheme, damping) -> RunResult, Loop). Progress: one line per finished (plant,
     damping) job, and per run with ``verbose`` (a diverged run always)."""
+    from harness.model.study import Study
     from harness.output.artifacts import save_arrays
     from harness.output.recording import write_recording
     from harness.paper.residual import residual_claim
-    from harness.study.schema import Study
 
     study = study or Study()
     schemes, dampings = study.schemes(), study.damping_ratios()
@@ -195,44 +190,6 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         "recordings": recordings,
         "interrupted": interrupted,
     }, results, loops
-
-
-_CALLS: list = []  # forked_map's callables, inherited by its forked workers
-
-
-def _call(index: int):
-    return _CALLS[index]()
-
-
-def forked_map(calls: list, workers: int) -> list:
-    """Results of zero-argument callables, in order, run in up to ``workers`` forked processes
-    (they inherit this process's memory, so only the results are pickled: outputs written from
-    the runs, which are large); in this process for one worker. The workers ignore stop signals
-    and die with this process; a stop signal here (outside the writes, where it is only noted:
-    harness.stops) drops the calls not finished and ends the workers at once."""
-    global _CALLS
-    if workers <= 1 or len(calls) <= 1:
-        return [call() for call in calls]
-    _CALLS = calls
-    pool = ProcessPoolExecutor(min(workers, len(calls)), mp_context=multiprocessing.get_context("fork"),
-                               initializer=_quiet_worker, initargs=(os.getpid(),))
-    try:
-        results = list(pool.map(_call, range(len(calls))))
-    except BaseException:
-        processes = list((pool._processes or {}).values())  # noqa: SLF001 - the executor has no public kill
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            process.kill()
-        raise
-    finally:
-        _CALLS = []
-    pool.shutdown(wait=True)
-    return results
-
-
-def _quiet_worker(parent: int) -> None:
-    stops.die_with_parent(parent)
-    stops.ignore()
 
 
 def _progress_line(result, seconds: float) -> tuple:

@@ -11,11 +11,21 @@ from dataclasses import dataclass, fields, replace
 from controllers.design import MAX_CONTROL_PERIOD, MIN_CONTROL_PERIOD, PLANT_MODES, SCHEMES
 from controllers.feedforward import check_feedforward
 from controllers.scheduling import SCHEDULED
-from harness.study.schema import parse_setup
+from harness.model.defaults import DURATION, PAPER_DAMPING
+from harness.model.tables import parse_setup
 from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
 from plants.damping import DEFAULT_DAMPING_MODEL, check_damping_model
-from plants.protocol import (DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD, MAX_SEED, Impulse, InitialCondition, ModalDisplacement, PlantSpec,
-                             TipDeflection, TipLoad)
+from plants.protocol import (
+    DEFAULT_CONTROL_PERIOD,
+    DEFAULT_TIP_LOAD,
+    MAX_SEED,
+    Impulse,
+    InitialCondition,
+    ModalDisplacement,
+    PlantSpec,
+    TipDeflection,
+    TipLoad,
+)
 from plants.registry import PLANTS
 
 ALL_SCHEMES = (*SCHEMES, SCHEDULED)
@@ -26,9 +36,9 @@ ALL_SCHEMES = (*SCHEMES, SCHEDULED)
 class Scenario:
     plant: str = "fe"
     scheme: str = "rotating"
-    damping: float = 0.02  # plant material damping ratio
+    damping: float = PAPER_DAMPING  # plant material damping ratio
     damping_model: str = DEFAULT_DAMPING_MODEL  # modal | kelvin-voigt | mass (plants.damping)
-    duration: float = 0.5  # s
+    duration: float = DURATION  # s
     initial: str = "tip-load"  # tip-load[:F] | tip-deflection:D[L] | mode:K | impulse:NODE | rest
     eta: float = DEFAULT_ETA
     spin_up: float = 0.0  # s of spin-up (0: constant spin), shaped by spin_profile

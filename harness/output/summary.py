@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from harness.validation.agreement import REFERENCE
+from harness.model.defaults import REFERENCE
 
 OFF = "off"  # the scheme without a controller
 

@@ -37,12 +37,12 @@ from __future__ import annotations
 
 import functools
 import re
-from dataclasses import replace
 import stat
 import sys
 import tomllib
 import types
 import typing
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -50,11 +50,10 @@ import msgspec
 from msgspec import Meta, Struct
 
 from controllers.design import INPUT_WEIGHT_RANGE, LQR_METHODS, MAX_OBSERVER_SHIFT, OBSERVERS, SCHEMES, WEIGHTINGS
-from controllers.feedforward import FEEDFORWARDS
 from controllers.scheduling import SCHEDULED
+from harness.model.candidates import MIN_PBH_MARGIN, Candidates
 from plants.beam import MAX_ELEMENTS, MAX_SEGMENTS, PLANES, SPIN_PROFILES, Beam, InputError, Layout, Sections, spin_from
 from plants.damping import DAMPING_MODELS
-from plants.protocol import MAX_SEED
 from plants.registry import PLANTS
 
 FINITE = sys.float_info.max  # an upper bound that refuses inf (NaN fails every bound)
@@ -66,7 +65,6 @@ Ratio = Annotated[float, Meta(ge=0, lt=1)]
 PlantName = Literal[tuple(PLANTS)]
 SchemeName = Literal[(*SCHEMES, SCHEDULED)]
 MAX_SCHEDULE_POINTS = 200  # designs of the scheduled scheme: each a full design (~0.1 s); 200 is far past convergence
-PAPER_SCHEMES = SCHEMES  # what validate runs unless the study says otherwise
 
 
 class Table(Struct, forbid_unknown_fields=True, frozen=True, kw_only=True, omit_defaults=True):
@@ -333,16 +331,12 @@ class PlacementTable(Table):
         _nodes_or_positions(self, " candidate")
 
     def threshold(self) -> float:
-        from harness.placement.evaluate import MIN_PBH_MARGIN
-
         return MIN_PBH_MARGIN if self.min_pbh_margin is None else self.min_pbh_margin
 
     def candidates(self, layout: Layout, *, actuator_nodes=None, actuator_x=None, sensor_nodes=None, sensor_x=None,
                    actuators: int | None = None, sensors: int | None = None):
         """The Candidates: the given values (the command line's) where not None, else this table's,
         else every design node of ``layout`` and one actuator and one sensor."""
-        from harness.placement.evaluate import Candidates
-
         def positions(role: str, nodes, xs) -> tuple[float, ...]:
             if nodes is None and xs is None:
                 nodes, xs = getattr(self, f"{role}_nodes"), getattr(self, f"{role}s")
@@ -392,7 +386,7 @@ def parse_setup(text: str) -> Setup:
     try:
         return msgspec.json.decode(text, type=Setup)
     except (msgspec.ValidationError, msgspec.DecodeError) as error:
-        raise InputError(f"scenario setup: {_message(error)}") from None
+        raise InputError(f"scenario setup: {message(error, Setup)}") from None
 
 
 class RobustnessTable(Table):
@@ -408,88 +402,6 @@ class RobustnessTable(Table):
     actuator_offset: tuple[float, float] | None = None  # m
     sensor_offset: tuple[float, float] | None = None  # m
     damping: tuple[float, float] | None = None
-
-
-class Study(Table):
-    name: str | None = None
-    description: str = ""
-    plant: PlantName | None = None
-    scheme: SchemeName | None = None
-    initial: str | None = None
-    duration: Positive | None = None
-    control_rate: Positive | None = None  # Hz
-    delay_samples: Literal[0, 1] | None = None
-    saturation: Positive | None = None  # N
-    sensor_noise: NonNegative | None = None  # m RMS
-    seed: Annotated[int, Meta(ge=0, le=MAX_SEED)] | None = None
-    feedforward: Literal[FEEDFORWARDS] | None = None  # controllers.feedforward: "euler" feeds the spin-up's Euler load
-    beam: BeamTable = BeamTable()
-    spin: SpinTable = SpinTable()
-    layout: LayoutTable = LayoutTable()
-    design: DesignTable = DesignTable()
-    damping: DampingTable = DampingTable()
-    plants: PlantsTable = PlantsTable()
-    validate: ValidateTable = ValidateTable()
-    placement: PlacementTable = PlacementTable()
-    robustness: RobustnessTable = RobustnessTable()
-
-    def setup(self) -> Setup:
-        return Setup(beam=self.beam, layout=self.layout, design=self.design, plants=self.plants,
-                     spin_table=self.spin.values(self.beam.beam())[1])
-
-    def scenario_values(self) -> dict:
-        """Scenario fields this study sets (the rest keep the Scenario's defaults)."""
-        values = {k: getattr(self, k) for k in ("plant", "scheme", "initial", "duration", "delay_samples", "saturation",
-                                                 "sensor_noise", "seed", "feedforward") if getattr(self, k) is not None}
-        if self.control_rate is not None:
-            values["control_period"] = 1.0 / self.control_rate
-        if self.damping.ratio is not None:
-            values["damping"] = self.damping.ratio
-        if self.damping.model is not None:
-            values["damping_model"] = self.damping.model
-        values |= self.spin.values(self.beam.beam())[0]
-        text = self.setup().text()
-        return values | ({"setup": text} if text else {})
-
-    def plant_names(self) -> tuple[str, ...]:
-        """The plants validate runs (default: every plant that can model the study)."""
-        if self.validate.plants:
-            return self.validate.plants
-        return tuple(p for p in PLANTS if refusal(p, self.scenario(plant=p)) is None)
-
-    def schemes(self) -> tuple[str, ...]:
-        """The schemes validate runs (default: the paper's four; the published gains only on the
-        paper's setup, or where the study asks for them anywhere)."""
-        if self.validate.schemes:
-            return self.validate.schemes
-        from controllers.design import is_paper_setup
-
-        s = self.scenario()
-        paper = self.design.published_anywhere or is_paper_setup(
-            s.design_beam(), s.layout(), s.layout().design_elements, s.design_spin().omega)
-        return PAPER_SCHEMES if paper else tuple(x for x in PAPER_SCHEMES if x != "published")
-
-    def damping_ratios(self) -> tuple[float, ...]:
-        from harness.validation.agreement import DAMPINGS
-
-        return self.validate.damping_ratios or DAMPINGS
-
-    def initials(self) -> tuple[str, ...]:
-        return self.validate.initials or (self.scenario().initial,)
-
-    def saturations(self) -> tuple[float | None, ...]:
-        if self.validate.saturations is None:
-            return (self.scenario().saturation,)
-        return tuple(None if v == "none" else v for v in self.validate.saturations)
-
-    def scenario(self, **overrides):
-        """The Scenario of `run`: the study's values, then the given (non-None) overrides."""
-        from harness.closed_loop.scenario import Scenario
-
-        values = self.scenario_values() | {k: v for k, v in overrides.items() if v is not None}
-        if not values.get("spin_up") and overrides.get("spin_profile") is None:  # asked at constant spin: no ramp to shape
-            values.pop("spin_profile", None)
-        return Scenario(**values)
 
 
 MAX_FILE_BYTES = 1 << 20  # a study or sweep file is a page of keys; more is not one
@@ -517,32 +429,15 @@ def read_toml(path: Path, kind: str) -> dict:
         raise InputError(f"{kind} file {str(path)!r} nests its tables or arrays too deeply") from None
 
 
-def load_study(path: str | Path) -> Study:
-    """Read, validate and check a study file; InputError (one line, naming the key) otherwise."""
-    path = Path(path)
-    return parse_study(read_toml(path, "study"), path)
-
-
-def parse_study(data: dict, path: Path) -> Study:
-    try:
-        study = msgspec.convert(data, type=Study)
-    except msgspec.ValidationError as error:
-        raise InputError(f"{path}: {_message(error, data)}") from None
-    if study.name is None:
-        study = msgspec.structs.replace(study, name=path.stem)
-    check_study(study, str(path))
-    return study
-
-
-def _message(error: msgspec.ValidationError | msgspec.DecodeError, data: dict | None = None) -> str:
+def message(error: msgspec.ValidationError | msgspec.DecodeError, root: type, data: dict | None = None) -> str:
     """msgspec's "Expected ... - at `$.beam.length`" as "beam.length = -1: expected ...", with the
-    allowed keys for an unknown one."""
+    allowed keys for an unknown one (``root``: the table the path starts from)."""
     text = str(error)
     match = re.fullmatch(r"(.*?)(?: - at `\$\.?(.*)`)?", text, re.S)
     message, where = match.group(1), match.group(2) or ""
     unknown = re.fullmatch(r"Object contains unknown field `(.*)`", message)
     if unknown:
-        table = _struct_at(Study, where)
+        table = _struct_at(root, where)
         allowed = ", ".join(f.name for f in msgspec.structs.fields(table)) if table else ""
         key = f"{where}.{unknown.group(1)}" if where else unknown.group(1)
         return f"{key}: unknown key" + (f"; allowed: {allowed}" if allowed else "")
@@ -550,13 +445,13 @@ def _message(error: msgspec.ValidationError | msgspec.DecodeError, data: dict | 
     shown = f" = {value!r}" if value is not None and not isinstance(value, dict) else ""
     message = message.replace(f"`float` <= {FINITE!r}", "a finite `float`")
     if message.startswith("Invalid enum value"):
-        choices = typing.get_args(_type_at(Study, where))
+        choices = typing.get_args(_type_at(root, where))
         message = "must be one of " + ", ".join(map(str, choices)) if choices else message
     return f"{where or 'study'}{shown}: {message[0].lower()}{message[1:]}"
 
 
 def _type_at(kind, where: str):
-    """The declared type at a path of Study such as "validate.plants[1]" (Optional and tuple
+    """The declared type at a path of a table such as "validate.plants[1]" (Optional and tuple
     element types unwrapped; None where the path leaves the schema)."""
     for part in re.findall(r"[^.\[\]]+", where):
         kind = _unwrap(kind)
@@ -584,7 +479,7 @@ def _unwrap(kind):
 
 
 def _struct_at(struct, where: str):
-    """The Struct type at a dotted path of Study (None if it is not a table)."""
+    """The Struct type at a dotted path of a table (None if it is not a table)."""
     kind = _type_at(struct, where)
     return kind if isinstance(kind, type) and issubclass(kind, Struct) else None
 
@@ -598,99 +493,3 @@ def _value_at(data, where: str):
     return data
 
 
-class _Key:
-    """Context manager prefixing an InputError with the key it belongs to."""
-
-    def __init__(self, where: str, key: str) -> None:
-        self.prefix = f"{where}: {key}"
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, kind, error, tb) -> bool:
-        if isinstance(error, InputError):
-            raise InputError(f"{self.prefix}: {error}") from None
-        return False
-
-
-def check_study(study: Study, where: str) -> None:
-    """The checks that need the model: each error names the key it comes from."""
-    from controllers.design import CONTROLLED_MODES, PLANT_MODES, check_locations, check_nyquist, design_model
-
-    with _Key(where, "beam"):
-        beam = study.beam.beam()
-    elements = study.design.elements or Layout().design_elements
-    try:
-        study.layout.layout(beam.length, elements)
-    except InputError as error:  # Layout's messages start with the role
-        role = "sensor" if str(error).startswith("sensor") else "actuator"
-        raise InputError(f"{where}: {_layout_key(study, role)}: {error}") from None
-    from harness.closed_loop.scenario import Scenario
-
-    try:  # the run's length and rate first, so that their errors are not blamed on the spin
-        Scenario(**{k: v for k, v in study.scenario_values().items() if k in ("duration", "control_period")})
-    except InputError as error:
-        raise InputError(f"{where}: {'duration' if str(error).startswith('duration') else 'control_rate'}: {error}") from None
-    with _Key(where, "spin"):
-        study.scenario(initial="rest")
-    with _Key(where, "initial"):
-        scenario = study.scenario()
-    options = study.design.options()
-    controlled = options.get("controlled", CONTROLLED_MODES)
-    with _Key(where, "design.controlled_modes"):
-        if controlled > options.get("plant_modes", PLANT_MODES):
-            raise InputError(f"{controlled} controlled modes, but the design model has {options.get('plant_modes', PLANT_MODES)}")
-    rates = {scenario.design_spin().omega} | ({0.0} if "nonrotating" in study.schemes() else set())
-    for omega in sorted(rates):
-        with _Key(where, "design"):
-            model = design_model(beam, omega, scenario.layout(), options.get("plant_modes", PLANT_MODES), elements)
-        with _Key(where, "control_rate"):
-            check_nyquist(model.omega[:controlled], scenario.control_period)
-        for role in ("actuator", "sensor"):
-            with _Key(where, _layout_key(study, role)):
-                check_locations(model, controlled, scenario.layout(), roles=(role,))
-    for key, values, field in (("initials", study.initials(), "initial"), ("saturations", study.saturations(), "saturation")):
-        for value in values:
-            with _Key(where, f"validate.{key}" if getattr(study.validate, key) is not None else field):
-                study.scenario(**{field: value})
-    for key, plants in (("plant", (scenario.plant,) if study.plant else ()), ("validate.plants", study.validate.plants or ())):
-        for plant in plants:
-            with _Key(where, key):
-                refuse_plant(plant, study.scenario(plant=plant))
-    with _Key(where, "placement"):
-        study.placement.candidates(scenario.layout())
-    integrator = study.plants.mujoco.integrator
-    if integrator is not None and "mujoco" in study.plant_names():
-        from plants.mujoco_plant import INTEGRATORS
-
-        if integrator not in INTEGRATORS:
-            raise InputError(f"{where}: plants.mujoco.integrator = {integrator!r}: must be one of {', '.join(INTEGRATORS)}")
-
-
-def _layout_key(study: Study, role: str) -> str:
-    return f"layout.{role}s" if getattr(study.layout, f"{role}s") is not None else f"layout.{role}_nodes"
-
-
-def refusal(plant: str, scenario) -> str | None:
-    """Why a plant cannot model the scenario (None if it can); the plants refuse the same way."""
-    spinning_up = scenario.spin_up > 0
-    if plant == "modal" and spinning_up:
-        return ("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
-                "run the spin-up on the fe, exudyn or mujoco plant")
-    if plant == "exudyn" and spinning_up and scenario.design_beam().plane == "flapwise":
-        return ("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
-                "so it cannot follow a spin-up; run it on the fe or mujoco plant")
-    return None
-
-
-def refuse_plant(plant: str, scenario) -> None:
-    """One line when a plant cannot model the scenario (before any run): what the plant itself would
-    say, a physics step that does not divide the control period included."""
-    from plants.protocol import substeps_per_period
-
-    reason = refusal(plant, scenario)
-    if reason:
-        raise InputError(reason)
-    step = scenario.plant_options().get("physics_step")  # None: the plant's own, made to divide the period
-    if step is not None:
-        substeps_per_period(plant, scenario.control_period, step)
