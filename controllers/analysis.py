@@ -20,12 +20,12 @@ from scipy import linalg
 
 from controllers.design import Design, design_controller, match_poles, modal_poles
 from controllers.runtime import DigitalController
+from controllers.schemes import GAIN_SCHEMES
 from plants.beam import DESIGN_ELEMENTS, Beam, InputError, Spin
 from plants.linear import zoh
 from plants.modal import ModalModel
 from plants.protocol import DEFAULT_CONTROL_PERIOD, PlantSpec
 
-GAIN_SCHEMES = ("rotating", "nonrotating", "published")
 STABILITY_MARGIN = 1e-8  # 1/s: a loop is stable with abscissa below it (log|z|/T is exact to ~1e-11 here)
 
 

@@ -24,13 +24,14 @@ import numpy as np
 from scipy import linalg
 from scipy.optimize import linear_sum_assignment
 
+from controllers.schemes import SCHEME_TABLE, schemes_where
 from plants.beam import DEFAULT_ETA, DESIGN_ELEMENTS, Beam, InputError, Layout, Spin
 from plants.fe_model import assemble, damping_matrix
 from plants.modal import ModalModel, modal_model
-from plants.paper_data import TABLE2
+from plants.paper_data import PAPER_MODES, TABLE2
 from plants.protocol import DEFAULT_CONTROL_PERIOD
 
-SCHEMES = ("rotating", "nonrotating", "published", "off")
+SCHEMES = schemes_where(lambda s: s.gains != "scheduled")  # the schemes design_controller makes
 WEIGHTINGS = ("kinetic", "total")
 OBSERVERS = ("placement", "kalman")
 LQR_METHODS = ("scipy", "slycot")
@@ -50,7 +51,7 @@ DEFAULT_OBSERVER_ABSCISSA = -10.0
 # parts of s T (~1e-4 for the residual modes at 50 us) drown in round-off and the reported real
 # parts are noise (1e285 at T = 1e-300). Above 1 s no controlled mode is below Nyquist anyway.
 MIN_CONTROL_PERIOD, MAX_CONTROL_PERIOD = 1e-6, 1.0
-PLANT_MODES = 6  # modes of the design model (the paper's 6-mode plant)
+PLANT_MODES = PAPER_MODES  # modes of the design model (the paper's 6-mode plant)
 CONTROLLED_MODES = 4  # of which the observer-controller acts on the first 4
 PAPER_INPUT_WEIGHT = 0.5  # the paper's U = 1/2 I, kept as a named variant
 # A location whose modal amplitude is below this fraction of the mode's peak amplitude along the
@@ -249,7 +250,7 @@ def added_damping(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
 
 def spin_designed_at(scheme: str, spin: Spin) -> Spin:
     """The spin a scheme's design model is made at: scheme 2 ("nonrotating") at rest."""
-    return Spin(0.0) if scheme == "nonrotating" else Spin(spin.omega)
+    return Spin(0.0) if SCHEME_TABLE[scheme].design_spin == "rest" else Spin(spin.omega)
 
 
 def design_controller(

@@ -21,10 +21,10 @@ import numpy as np
 
 from controllers.design import Design, design_controller
 from controllers.runtime import DigitalController
+from controllers.schemes import SCHEDULED
 from plants.beam import Beam, InputError, Spin
 from plants.modal import ModalModel
 
-SCHEDULED = "scheduled"
 DEFAULT_POINTS = 9
 # Two neighbouring grid designs' mode k must overlap by at least this much (|phi_k^T M phi_k'|,
 # mass-normalised): less means the modes reordered or changed shape between grid points.

@@ -21,8 +21,19 @@ from plants.fe_model import FEModel, assemble, damping_matrix, natural_frequenci
 from plants.linear import LinearPlant, zoh
 from plants.linearisation import mode_damping
 from plants.modal import ModalModel, modal_model
-from plants.protocol import (Impulse, InitialCondition, Linearisation, ModalDisplacement, PlantSpec, TipDeflection, TipLoad,
-                             check_finite, mode_table)
+from plants.paper_data import PAPER_MODES
+from plants.protocol import (
+    Impulse,
+    InitialCondition,
+    Linearisation,
+    ModalDisplacement,
+    PlantSpec,
+    TipDeflection,
+    TipLoad,
+    check_finite,
+    mode_table,
+)
+from plants.registry import PLANTS
 
 FE_PLANT_ELEMENTS = 24  # twice the design mesh: more modes and true spillover, as a real structure has
 
@@ -240,10 +251,9 @@ class ModalPlant(LinearPlant):
     (complex reduction, modal damping), so modes beyond the controlled ones are residual modes
     driven by the same force and seen by the same sensor (control and observation spillover)."""
 
-    def __init__(self, spec: PlantSpec, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> None:
+    def __init__(self, spec: PlantSpec, *, modes: int = PAPER_MODES, elements: int = DESIGN_ELEMENTS) -> None:
         if not spec.spin.constant:
-            raise InputError("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
-                             "run the spin-up on the fe, exudyn or mujoco plant")
+            raise InputError(PLANTS["modal"].spin_up_refusal)
         fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
         D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
         self.model: ModalModel = modal_model(
@@ -266,7 +276,7 @@ class ModalPlant(LinearPlant):
         super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)
 
 
-def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMENTS, axial: bool = True) -> dict:
+def fe_modes(spec: PlantSpec, count: int = PAPER_MODES, *, elements: int = FE_PLANT_ELEMENTS, axial: bool = True) -> dict:
     """Frequencies of the full-order FE plant (complex modes: Coriolis included) and each bending
     mode's damping ratio under the spec's damping law, from the damped state matrix; exact ZOH,
     so the integrator adds nothing. ``axial`` False: the inextensible model."""
@@ -276,7 +286,7 @@ def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMEN
     return _exact_modes(spec, lam, axial_lam, linalg.eigvals(state_matrix(fe.M, fe.G + D, fe.K)))
 
 
-def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> dict:
+def modal_modes(spec: PlantSpec, count: int = PAPER_MODES, *, modes: int = PAPER_MODES, elements: int = DESIGN_ELEMENTS) -> dict:
     """Frequencies and damping ratios of the m-mode modal plant (its kept modes only)."""
     fe = assemble(spec.beam, spec.spin.omega, elements, axial=True)
     D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)

@@ -2,6 +2,9 @@
 
 import numpy as np
 
+PAPER_DAMPING = 0.02  # "2 % modal damping in all modes"
+PAPER_MODES = 6  # "the first six modes": the paper's plant, 4 controlled and 2 residual
+
 # Table 1: lambda = omega / sqrt(EI/(rho A L^4)) of the fixed-free beam.
 TABLE1_ETA0 = np.array([3.515, 22.033, 61.697, 120.905, 199.875, 298.609, 417.137, 555.510, 713.803, 892.129])
 TABLE1_ETA3 = np.array([4.6488, 23.292, 62.976, 122.235, 201.237, 299.993, 418.537, 556.921, 715.223, 893.556])

@@ -7,7 +7,8 @@ import inspect
 import re
 from dataclasses import dataclass
 
-from plants.beam import InputError
+from plants.beam import MAX_ELEMENTS, MAX_SEGMENTS, PLANES, InputError
+from plants.paper_data import PAPER_MODES
 from plants.protocol import Plant, PlantSpec
 
 
@@ -18,17 +19,41 @@ class PlantInfo:
     module: str
     cls: str  # the plant class
     modes: str  # the module-level modes(spec, count, **options) function
+    linear: bool = False  # its loop is a matrix: the sweep's stability method, robust's exact margins
+    physics_step: bool = True  # it takes a physics_step option; False: exact per control period (exact ZOH)
+    mesh: str = "elements"  # its discretisation option ...
+    mesh_limit: int = MAX_ELEMENTS  # ... and the most it takes
+    own_modes: bool = True  # `modes` lists its modal analysis (False: the modal plant's are the fe plant's first)
+    axial: bool | None = True  # axial DOFs: always (True), never (False: inextensible), an ``axial`` option (None)
+    reducible: bool = False  # the sweep's stability `modes` reduces it to its first planar modes
     integrators: tuple[str, ...] = ()  # the names its ``integrator`` option takes (none: it has no such option)
+    spin_up_planes: tuple[str, ...] = ()  # the bending planes in which it cannot follow a spin-up ...
+    spin_up_refusal: str = ""  # ... and what it says then
+
+    def refusal(self, spinning_up: bool, plane: str) -> str | None:
+        """Why the plant cannot model a run (None if it can): the plant's own words."""
+        return self.spin_up_refusal if spinning_up and plane in self.spin_up_planes else None
 
 
 PLANTS = {
-    "fe": PlantInfo("plants.fe_plant", "FEPlant", "fe_modes"),
-    "modal": PlantInfo("plants.fe_plant", "ModalPlant", "modal_modes"),
-    "exudyn": PlantInfo("plants.exudyn_plant", "ExudynPlant", "modes"),
+    "fe": PlantInfo("plants.fe_plant", "FEPlant", "fe_modes", linear=True, physics_step=False, axial=None, reducible=True),
+    "modal": PlantInfo("plants.fe_plant", "ModalPlant", "modal_modes", linear=True, physics_step=False, own_modes=False,
+                       spin_up_planes=PLANES,
+                       spin_up_refusal="the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
+                                       "run the spin-up on the fe, exudyn or mujoco plant"),
+    # plants.exudyn_plant._require_constant_flapwise says the same words (the plant's own check)
+    "exudyn": PlantInfo("plants.exudyn_plant", "ExudynPlant", "modes", spin_up_planes=("flapwise",),
+                        spin_up_refusal="the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
+                                        "so it cannot follow a spin-up; run it on the fe or mujoco plant"),
     # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums (tests/test_mujoco_plant.py holds them equal)
-    "mujoco": PlantInfo("plants.mujoco_plant", "MuJoCoPlant", "modes",
+    "mujoco": PlantInfo("plants.mujoco_plant", "MuJoCoPlant", "modes", mesh="segments", mesh_limit=MAX_SEGMENTS, axial=False,
                         integrators=("Euler", "implicitfast", "implicit", "RK4", "discrete")),
 }
+
+
+def plants_where(test) -> tuple[str, ...]:
+    """The plants whose PlantInfo passes ``test``, in registry order."""
+    return tuple(name for name, info in PLANTS.items() if test(info))
 
 
 class PlantUnavailable(RuntimeError):
@@ -54,7 +79,7 @@ def make_plant(name: str, spec: PlantSpec, **options) -> Plant:
     return _member(name, "cls")(spec, **options)
 
 
-def plant_modes(name: str, spec: PlantSpec, count: int = 6, **options) -> dict:
+def plant_modes(name: str, spec: PlantSpec, count: int = PAPER_MODES, **options) -> dict:
     """The plant's own modal analysis: {"lambda": [...], "axial_lambda": [...], ...}."""
     return _member(name, "modes")(spec, count, **options)
 

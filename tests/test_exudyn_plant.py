@@ -220,9 +220,14 @@ def test_flapwise_open_loop_matches_the_fe_plant():
 
 
 def test_flapwise_spin_up_is_refused():
+    """In the registry's words, which the study check says before any plant is built."""
+    from plants.registry import PLANTS
+
     beam = BEAM.with_plane("flapwise")
-    with pytest.raises(InputError, match="rotating at a constant rate"):
+    with pytest.raises(InputError, match="rotating at a constant rate") as refused:
         ExudynPlant(PlantSpec(beam=beam, spin=Spin(10.0, ramp_time=0.5)))
+    assert str(refused.value) == PLANTS["exudyn"].refusal(True, "flapwise")
+    assert PLANTS["exudyn"].refusal(True, "inplane") is None and PLANTS["exudyn"].refusal(False, "flapwise") is None
 
 
 def test_physics_step_must_divide_the_control_period():

@@ -180,8 +180,12 @@ def test_spin_up_from_a_table_starts_on_its_first_rate_equilibrium():
 
 
 def test_modal_plant_refuses_a_spin_up():
-    with pytest.raises(InputError, match="cannot follow a spin-up"):
+    from plants.registry import PLANTS
+
+    with pytest.raises(InputError, match="cannot follow a spin-up") as refused:
         ModalPlant(PlantSpec(spin=Spin(SPIN.omega, ramp_time=0.1)))
+    assert str(refused.value) == PLANTS["modal"].refusal(True, "flapwise") == PLANTS["modal"].refusal(True, "inplane")
+    assert PLANTS["fe"].refusal(True, "flapwise") is None
 
 
 @pytest.mark.parametrize("cls", [FEPlant, ModalPlant])

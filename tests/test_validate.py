@@ -91,10 +91,12 @@ def test_golden_values(quick_validation):
 
 
 def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
+    from dataclasses import replace
+
     from harness.validation.run import validation
     from plants import registry
 
-    monkeypatch.setitem(registry.PLANTS, "exudyn", ("plants.not_installed_simulator", "Plant", "modes"))
+    monkeypatch.setitem(registry.PLANTS, "exudyn", replace(registry.PLANTS["exudyn"], module="plants.not_installed_simulator"))
     payload, results, _ = validation(["fe", "exudyn"], 0.005, tmp_path)
     assert "exudyn" in payload["unavailable"] and "not_installed_simulator" in payload["unavailable"]["exudyn"]
     assert {r["plant"] for r in payload["runs"]} == {"fe"} and len(payload["runs"]) == 8

@@ -11,15 +11,17 @@ from scipy import linalg
 from scipy.optimize import linear_sum_assignment
 
 from controllers.analysis import STABILITY_MARGIN, transition_closed_loop
-from controllers.scheduling import SCHEDULED, controller_for
+from controllers.scheduling import controller_for
+from controllers.schemes import SCHEDULED
 from harness.campbell.spectrum import AXIAL, Spectrum, coordinates, from_eigen, mac, spectrum
 from harness.campbell.tracking import WEAK_MATCH, crossings, excitation_crossings, track
 from harness.closed_loop.runner import design_for
 from plants.beam import InputError
 from plants.linearisation import physics_period
+from plants.paper_data import PAPER_MODES
 from plants.registry import make_plant
 
-DEFAULT_COUNT = 6  # "the first six modes": bending modes tracked (axial ones below them added)
+DEFAULT_COUNT = PAPER_MODES  # "the first six modes": bending modes tracked (axial ones below them added)
 DEFAULT_ORDERS = 6  # excitation lines 1P..6P
 # Closed-loop poles within this relative frequency of an open-loop mode whose plant shape is that
 # mode's belong to it: a controlled mode has two (regulator and observer poles, mixed by spillover).

@@ -10,9 +10,12 @@ import sys
 
 import msgspec
 
-from harness.cli.options import add_damping_model_argument, add_study_argument, check_plants, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
+from harness.model.tables import check_names
 from harness.model.scenario import ALL_SCHEMES
 from plants.beam import PLANES, InputError
+from plants.paper_data import PAPER_DAMPING
+from plants.registry import PLANTS
 
 DEFAULT_ETAS = tuple(float(e) for e in range(13))  # 0..12: the range of the published rotating-cantilever tables
 MAX_RATES = 400
@@ -33,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"close the loop with these schemes at every rate: {' | '.join(ALL_SCHEMES)}")
     parser.add_argument("--elements", type=int,
                         help="elements of the fe, modal or exudyn plant, segments of the mujoco chain (default: the plant's)")
-    parser.add_argument("--damping", type=float, help="plant material damping ratio (default: the study's, 0.02)")
+    parser.add_argument("--damping", type=float, help=f"plant material damping ratio (default: the study's, {PAPER_DAMPING:g})")
     add_damping_model_argument(parser, default=None)
     parser.add_argument("--orders", type=int, help="excitation lines 1P..nP (default 6)")
     parser.add_argument("--out", default="logs/campbell", help="output folder (default logs/campbell)")
@@ -54,8 +57,7 @@ def _study(args: argparse.Namespace):
             raise InputError(f"--elements must be an integer in 2..{MAX_ELEMENTS}, got {args.elements}")
         tables = {}
         for plant in args.plant:
-            key = "segments" if plant == "mujoco" else "elements"
-            tables[plant] = msgspec.structs.replace(getattr(study.plants, plant), **{key: args.elements})
+            tables[plant] = msgspec.structs.replace(getattr(study.plants, plant), **{PLANTS[plant].mesh: args.elements})
         study = msgspec.structs.replace(study, plants=msgspec.structs.replace(study.plants, **tables))
     return study
 
@@ -78,7 +80,7 @@ def tables(args: argparse.Namespace) -> dict:
     from harness.campbell.compute import DEFAULT_COUNT, DEFAULT_ORDERS, campbell
     from harness.model.study import refuse_plant
 
-    check_plants("--plant", args.plant)
+    check_names("--plant", args.plant, PLANTS)
     for scheme in args.scheme:
         if scheme not in ALL_SCHEMES:
             raise InputError(f"--scheme takes {', '.join(ALL_SCHEMES)}; got {scheme!r}")

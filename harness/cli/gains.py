@@ -11,17 +11,19 @@ import argparse
 
 import numpy as np
 
-from controllers.analysis import GAIN_SCHEMES
 from controllers.design import DEFAULT_OBSERVER_ABSCISSA
+from controllers.schemes import GAIN_SCHEMES
 from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
 from harness.output.artifacts import json_text
+from plants.paper_data import PAPER_DAMPING, PAPER_MODES
 from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheme", default="rotating", help=f"{' | '.join(GAIN_SCHEMES)} (default rotating)")
     parser.add_argument(
-        "--damping", type=float, default=0.02, help="modal damping ratio of the 6-mode plant (default 0.02)"
+        "--damping", type=float, default=PAPER_DAMPING,
+        help=f"modal damping ratio of the {PAPER_MODES}-mode plant (default {PAPER_DAMPING:g})"
     )
     parser.add_argument("--input-weight", type=float, help="LQR input weight U (default: the design's default, 1e-4)")
     parser.add_argument("--weighting", default="kinetic", help="LQR state weight: kinetic | total (default kinetic)")

@@ -16,10 +16,11 @@ import tempfile
 from pathlib import Path
 
 from harness import stops
-from harness.cli.options import check_plants
+from harness.model.tables import check_names
 from harness.output.artifacts import json_text, output_dir, write_text
 from harness.validation.golden import GOLDEN, KERNELS, SPREAD, THREADS, compare, golden_values, measure_spread, spread_table
 from plants.beam import InputError
+from plants.registry import PLANTS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from harness.validation.run import DEFAULT_PLANTS
 
-    missing = [p for p in DEFAULT_PLANTS if p not in check_plants("--plants", args.plants or list(DEFAULT_PLANTS))]
+    missing = [p for p in DEFAULT_PLANTS if p not in check_names("--plants", args.plants or list(DEFAULT_PLANTS), PLANTS)]
     if missing:  # both files cover the whole `validate --quick`: a subset would drop the others' values
         raise InputError(f"--plants must include every plant of validate --quick ({' '.join(DEFAULT_PLANTS)}); "
                          f"missing {' '.join(missing)}")

@@ -16,18 +16,18 @@ from harness.cli.options import (
     spin_from_args,
 )
 from harness.output.artifacts import json_text
-from plants.beam import MAX_ELEMENTS, MAX_SEGMENTS, InputError
-from plants.paper_data import TABLE1_ETA0, TABLE1_ETA3
+from plants.beam import InputError
+from plants.paper_data import PAPER_DAMPING, TABLE1_ETA0, TABLE1_ETA3
+from plants.registry import PLANTS, plants_where
 
-PLANTS = ("fe", "exudyn", "mujoco")
-PAPER_DAMPING = 0.02  # "2 % modal damping in all modes"
+MODE_PLANTS = plants_where(lambda p: p.own_modes)
 # per-mode values from the plant's own linearisation: damping ratio in the physics and as
 # integrated, and what the integrator adds (decay rate [1/s], relative frequency error)
 PER_MODE = ("zeta", "zeta_integrated", "integrator_decay_rate", "integrator_frequency_error")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(PLANTS)} (default fe)")
+    parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(MODE_PLANTS)} (default fe)")
     add_beam_arguments(parser, elements=None)
     parser.add_argument("--segments", type=int, help="mujoco only: rigid segments of the chain (default: the plant's, 24)")
     parser.add_argument("--axial", action=argparse.BooleanOptionalAction, help="fe only: keep the axial DOFs (default on)")
@@ -39,11 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def frequencies(args: argparse.Namespace) -> dict:
-    if args.plant not in PLANTS:
-        raise InputError(f"--plant must be one of {', '.join(PLANTS)}, got {args.plant!r}")
-    refuse_inapplicable(args.plant, "plant", {"--elements": (args.elements, ("fe", "exudyn")),
-                                              "--segments": (args.segments, ("mujoco",)),
-                                              "--axial/--no-axial": (args.axial, ("fe",))})
+    if args.plant not in MODE_PLANTS:
+        raise InputError(f"--plant must be one of {', '.join(MODE_PLANTS)}, got {args.plant!r}")
+    info = PLANTS[args.plant]
+    refuse_inapplicable(args.plant, "plant", {f"--{mesh}": (getattr(args, mesh), tuple(p for p in MODE_PLANTS if PLANTS[p].mesh == mesh))
+                                              for mesh in ("elements", "segments")}
+                        | {"--axial/--no-axial": (args.axial, plants_where(lambda p: p.axial is None))})
     beam = beam_from_args(args)
     spin = spin_from_args(beam, args)
     if args.elements is not None:
@@ -54,22 +55,20 @@ def frequencies(args: argparse.Namespace) -> dict:
     from plants.registry import plant_default, plant_modes
 
     spec = PlantSpec(beam=beam, spin=spin, damping_ratio=args.damping, damping_model=args.damping_model)
-    given = {"fe": {"elements": args.elements, "axial": args.axial}, "exudyn": {"elements": args.elements},
-             "mujoco": {"segments": args.segments}}[args.plant]
+    given = {info.mesh: getattr(args, info.mesh)} | ({"axial": args.axial} if info.axial is None else {})
     options = {k: v for k, v in given.items() if v is not None}  # the rest: the plant's own defaults (its mesh)
     result = plant_modes(args.plant, spec, args.count, **options)
     bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
-    axial_flag = args.axial is not False if args.plant == "fe" else args.plant == "exudyn"
-    name = "segments" if args.plant == "mujoco" else "elements"
-    elements = options.get(name, plant_default(args.plant, name))
+    axial_flag = args.axial is not False if info.axial is None else info.axial
+    elements = options.get(info.mesh, plant_default(args.plant, info.mesh))
     scale = beam.frequency_scale
     omega = bending * scale
     # the discretisation error, estimated as the change on doubling the plant's resolution (about
     # 15/16 of the error of the O(h^4) FE model, 3/4 of the O(h^2) ANCF cable and MuJoCo chain)
-    finer = min(2 * elements, MAX_SEGMENTS if args.plant == "mujoco" else MAX_ELEMENTS)
+    finer = min(2 * elements, info.mesh_limit)
     error = None
     if finer > elements:
-        fine = np.asarray(plant_modes(args.plant, spec, len(bending), **(options | {name: finer}))["lambda"])
+        fine = np.asarray(plant_modes(args.plant, spec, len(bending), **(options | {info.mesh: finer}))["lambda"])
         error = (bending / fine - 1).tolist()
     return {
         "plant": args.plant,
@@ -104,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{result['plant']} model, {result['plane']} bending, "
-        f"{result['elements']} {'segments' if result['plant'] == 'mujoco' else 'elements'}, "
+        f"{result['elements']} {PLANTS[result['plant']].mesh}, "
         f"axial DOFs {'on' if result['axial'] else 'off'}, eta = {result['eta']:.4f} "
         f"(Omega = {result['omega_spin_rad_s']:.2f} rad/s, {result['omega_spin_rad_s'] * 30 / np.pi:.0f} rpm)"
     )
@@ -140,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
           f"{result['damping']:g}; integrator: the decay rate its time stepping adds (negative: numerical damping)")
     if result["discretisation_error"] is not None:
         print(f"mesh error: lambda against the same plant at {result['discretisation_elements']} "
-              f"{'segments' if result['plant'] == 'mujoco' else 'elements'}, minus 1 (the discretisation error's estimate)")
+              f"{PLANTS[result['plant']].mesh}, minus 1 (the discretisation error's estimate)")
     if rotating_paper:
         print(
             "note: the paper's rotating column matches flapwise stiffening without spin softening for modes 3-10;\n"

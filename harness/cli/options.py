@@ -102,19 +102,6 @@ def study_from_args(args: argparse.Namespace):
     return study
 
 
-def check_plants(flag: str, plants: list[str]) -> list[str]:
-    """A list of plant names: each known, none twice."""
-    from plants.registry import PLANTS
-
-    unknown = [p for p in plants if p not in PLANTS]
-    if unknown:
-        raise InputError(f"{flag} takes {', '.join(PLANTS)}; got {', '.join(unknown)}")
-    twice = sorted({p for p in plants if plants.count(p) > 1})
-    if twice:
-        raise InputError(f"{flag} names {', '.join(twice)} more than once; give each plant once")
-    return plants
-
-
 def check_workers(value: int | None) -> int | None:
     """A worker-process count in 1..4 per core (more only compete for the cores and memory); None: the default."""
     import os

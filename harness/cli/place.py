@@ -12,6 +12,7 @@ import sys
 
 from harness import stops
 from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
+from plants.paper_data import PAPER_DAMPING
 from plants.registry import PLANTS
 
 
@@ -27,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheme", help="rotating | nonrotating (default: the study's, else rotating)")
     parser.add_argument("--plant", help=f"plant the loops close around: {' | '.join(PLANTS)} with a linear model "
                                         "(default: the study's [placement] plant, else fe, the full-order FE plant)")
-    parser.add_argument("--damping", type=float, help="the plant's material damping ratio (default: the study's, else 0.02)")
+    parser.add_argument("--damping", type=float, help=f"the plant's material damping ratio (default: the study's, else {PAPER_DAMPING:g})")
     add_damping_model_argument(parser, default=None)
     parser.add_argument("--eta", type=float, help="spin Omega / sqrt(EI/(rho A L^4)) (default: the study's, else 3)")
     parser.add_argument("--min-pbh", type=float, help="PBH threshold: weakest participation a layout may have "

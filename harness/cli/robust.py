@@ -12,7 +12,11 @@ import argparse
 import shlex
 import sys
 
-from harness.cli.options import add_damping_model_argument, add_study_argument, check_plants, check_workers, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, check_workers, study_from_args
+from harness.model.defaults import REFERENCE
+from harness.model.tables import check_names
+from plants.registry import PLANTS
+from plants.paper_data import PAPER_DAMPING
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", nargs="+", help="plants whose margins are found (default fe; exudyn and mujoco rebuild and "
                                                    "linearise per trial); the worst case is sought on the first and replayed on all")
     parser.add_argument("--scheme", nargs="+", help="schemes (default rotating nonrotating published, plus scheduled with a spin-up)")
-    parser.add_argument("--damping", type=float, help="the plant's nominal material damping ratio (default: the study's, else 0.02)")
+    parser.add_argument("--damping", type=float,
+                        help=f"the plant's nominal material damping ratio (default: the study's, else {PAPER_DAMPING:g})")
     add_damping_model_argument(parser, default=None)
     parser.add_argument("--parameters", nargs="+", metavar="NAME", help=f"parameters (default all: {' '.join(PARAMETERS)})")
     parser.add_argument("--no-worst-case", action="store_true", help="margins only: no worst combination, no replay")
@@ -34,24 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_schemes(schemes: list[str]) -> tuple[str, ...]:
-    from harness.model.scenario import ALL_SCHEMES
-    from harness.robust.parameters import check_names
+    from controllers.schemes import DESIGNED_SCHEMES, OFF
     from plants.beam import InputError
 
-    if "off" in schemes:
-        raise InputError("--scheme off has no loop to perturb; give rotating, nonrotating, published or scheduled")
-    return tuple(check_names("--scheme", schemes, [s for s in ALL_SCHEMES if s != "off"]))
+    if OFF in schemes:
+        raise InputError(f"--scheme {OFF} has no loop to perturb; give {', '.join(DESIGNED_SCHEMES[:-1])} or {DESIGNED_SCHEMES[-1]}")
+    return tuple(check_names("--scheme", schemes, DESIGNED_SCHEMES))
 
 
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import json_text, output_dir
-    from harness.robust.parameters import PARAMETERS, check_names
+    from harness.robust.parameters import PARAMETERS
     from harness.robust.run import default_schemes, robustness
     from plants.beam import InputError
 
     check_workers(args.workers)
     study = study_from_args(args)
-    plants = check_plants("--plant", args.plant or ["fe"])
+    plants = check_names("--plant", args.plant or [REFERENCE], PLANTS)
     parameters = tuple(check_names("--parameters", args.parameters or list(PARAMETERS), PARAMETERS))
     if args.damping is not None and not (0 <= args.damping < 1):
         raise InputError(f"--damping must be a material damping ratio in [0, 1), got {args.damping!r}")

@@ -12,7 +12,8 @@ import argparse
 import sys
 
 from harness import stops
-from harness.cli.options import add_damping_model_argument, add_study_argument, check_plants, check_workers, study_from_args
+from harness.cli.options import add_damping_model_argument, add_study_argument, check_workers, study_from_args
+from harness.model.tables import check_names
 from harness.model.defaults import DURATION, QUICK_DURATION, REFERENCE
 from harness.parallel import forked_map, machine_cores
 from harness.validation.agreement import checked_plants
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
     study = study_from_args(args)
-    plants = check_plants("--plants", args.plants or list(study.plant_names()))
+    plants = check_names("--plants", args.plants or list(study.plant_names()), PLANTS)
     if args.strict and not checked_plants(plants):
         raise InputError(f"--strict needs agreement checks, and --plants {' '.join(plants)} gives none: give the {REFERENCE} plant "
                          f"(the reference) and at least one of {', '.join(p for p in PLANTS if p != REFERENCE)}")

@@ -17,7 +17,8 @@ import numpy as np
 from controllers.analysis import STABILITY_MARGIN, energy_parameters, sampled_abscissa, transition_closed_loop, transition_poles
 from controllers.design import Design, design_controller, spin_designed_at
 from controllers.runtime import DigitalController
-from controllers.scheduling import SCHEDULED, Schedule, controller_for, schedule
+from controllers.scheduling import Schedule, controller_for, schedule
+from controllers.schemes import SCHEDULED
 from harness.closed_loop.growth import Growth, envelope_growth
 from harness.closed_loop.projection import ModalProjector
 from harness.model.scenario import Scenario
@@ -63,7 +64,7 @@ class RunResult:
     def summary(self) -> dict:
         window = self.rms_window()
         if 2 * window <= len(self.tip):
-            rms_first, rms_last = (float(np.sqrt(np.mean(part**2))) for part in (self.tip[:window], self.tip[-window:]))
+            rms_first, rms_last = rms(self.tip[:window]), rms(self.tip[-window:])
         else:  # shorter than two periods of mode 1: no first and last RMS to compare (null)
             rms_first = rms_last = None
         finished = self.diverged is None and not self.interrupted
@@ -109,6 +110,11 @@ class RunResult:
             "physics_step": self.physics_step,
             "control_period": s.control_period,
         }
+
+
+def rms(values: np.ndarray) -> float:
+    """Root mean square of a signal (a tip deflection, a difference of two); NaN for no samples."""
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
 
 def mode1_period(scenario: Scenario) -> float:

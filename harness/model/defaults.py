@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-PAPER_DAMPING = 0.02  # the paper's material damping ratio
+from plants.paper_data import PAPER_DAMPING
+
 DAMPINGS = (0.0, PAPER_DAMPING)  # validate's damping ratios: undamped (spillover laid bare) and the paper's
 REFERENCE = "fe"  # the full-order FE plant: every other plant is checked against it
 DURATION = 0.5  # s: about 16 periods of mode 1

@@ -10,11 +10,12 @@ from dataclasses import dataclass, fields, replace
 
 from controllers.design import MAX_CONTROL_PERIOD, MIN_CONTROL_PERIOD, PLANT_MODES, SCHEMES
 from controllers.feedforward import check_feedforward
-from controllers.scheduling import SCHEDULED
-from harness.model.defaults import DURATION, PAPER_DAMPING
+from controllers.schemes import SCHEDULED
+from harness.model.defaults import DURATION, REFERENCE
 from harness.model.tables import parse_setup
 from plants.beam import DEFAULT_ETA, SPIN_PROFILES, Beam, InputError, Layout, Spin
 from plants.damping import DEFAULT_DAMPING_MODEL, check_damping_model
+from plants.paper_data import PAPER_DAMPING
 from plants.protocol import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_TIP_LOAD,
@@ -26,7 +27,7 @@ from plants.protocol import (
     TipDeflection,
     TipLoad,
 )
-from plants.registry import PLANTS
+from plants.registry import PLANTS, plants_where
 
 ALL_SCHEMES = (*SCHEMES, SCHEDULED)
 
@@ -34,7 +35,7 @@ ALL_SCHEMES = (*SCHEMES, SCHEDULED)
 
 @dataclass(frozen=True)
 class Scenario:
-    plant: str = "fe"
+    plant: str = REFERENCE
     scheme: str = "rotating"
     damping: float = PAPER_DAMPING  # plant material damping ratio
     damping_model: str = DEFAULT_DAMPING_MODEL  # modal | kelvin-voigt | mass (plants.damping)
@@ -79,8 +80,8 @@ class Scenario:
         _check(self.spin_up <= MAX_STEPS * self.control_period, "spin-up time", self.spin_up,
                f"at most the longest run, {MAX_STEPS} control periods ({MAX_STEPS * self.control_period:g} s)")
         _check(self.physics_step is None or self.physics_step > 0, "physics step", self.physics_step, "> 0 s")
-        if self.physics_step is not None and self.plant in ("fe", "modal"):
-            raise InputError(f"a physics step applies to the exudyn and mujoco plants only; "
+        if self.physics_step is not None and not PLANTS[self.plant].physics_step:
+            raise InputError(f"a physics step applies to the {' and '.join(plants_where(lambda p: p.physics_step))} plants only; "
                              f"the {self.plant} plant is exact per control period")
         _check(self.delay_samples in (0, 1), "delay samples", self.delay_samples, "0 or 1")
         _check(self.saturation is None or self.saturation > 0, "saturation", self.saturation, "> 0 N (or none)")

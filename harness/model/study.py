@@ -205,14 +205,7 @@ def _layout_key(study: Study, role: str) -> str:
 
 def refusal(plant: str, scenario) -> str | None:
     """Why a plant cannot model the scenario (None if it can); the plants refuse the same way."""
-    spinning_up = scenario.spin_up > 0
-    if plant == "modal" and spinning_up:
-        return ("the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
-                "run the spin-up on the fe, exudyn or mujoco plant")
-    if plant == "exudyn" and spinning_up and scenario.design_beam().plane == "flapwise":
-        return ("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
-                "so it cannot follow a spin-up; run it on the fe or mujoco plant")
-    return None
+    return PLANTS[plant].refusal(scenario.spin_up > 0, scenario.design_beam().plane)
 
 
 def refuse_plant(plant: str, scenario) -> None:

@@ -50,7 +50,7 @@ import msgspec
 from msgspec import Meta, Struct
 
 from controllers.design import INPUT_WEIGHT_RANGE, LQR_METHODS, MAX_OBSERVER_SHIFT, OBSERVERS, SCHEMES, WEIGHTINGS
-from controllers.scheduling import SCHEDULED
+from controllers.schemes import SCHEDULED
 from harness.model.candidates import MIN_PBH_MARGIN, Candidates
 from plants.beam import MAX_ELEMENTS, MAX_SEGMENTS, PLANES, SPIN_PROFILES, Beam, InputError, Layout, Sections, spin_from
 from plants.damping import DAMPING_MODELS
@@ -224,6 +224,19 @@ def _no_duplicates(key: str, values) -> None:
     twice = sorted({v for v in values or () if list(values).count(v) > 1}, key=str)
     if twice:
         raise ValueError(f"{key} names {', '.join(map(str, twice))} more than once; give each once")
+
+
+def check_names(flag: str, names: list[str], allowed) -> list[str]:
+    """A list of names (plants, schemes, parameters) given on the command line or in a study: each
+    one of ``allowed``, none twice; InputError (one line) otherwise."""
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        raise InputError(f"{flag} takes {', '.join(allowed)}; got {', '.join(map(repr, unknown))}")
+    try:
+        _no_duplicates(flag, names)
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    return names
 
 
 class LayoutTable(Table):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from controllers.schemes import SCHEME_TABLE
+
 # One colour per plant in every panel, readable on the viewer's light and dark themes and far
 # from its greys (Tableau 10); plants not named here take the spare colours in registry order.
 PLANT_COLOURS = {"fe": ("blue", (31, 119, 180)), "modal": ("orange", (255, 127, 14)),
@@ -27,8 +29,7 @@ def plant_rgb(plant: str) -> tuple[float, float, float]:
 
 # The overview draws one plant, so there colour tells the scheme: none of the plant colours, and far
 # from each other (nonrotating and published once were purple and pink, hard to tell apart).
-SCHEME_COLOURS = {"rotating": (23, 190, 207), "nonrotating": (219, 161, 0), "published": (200, 0, 120),
-                  "scheduled": (90, 90, 255), "off": (140, 86, 75)}
+SCHEME_COLOURS = {name: scheme.colour for name, scheme in SCHEME_TABLE.items()}
 
 
 def scheme_colour(scheme: str) -> tuple[int, int, int]:

@@ -23,6 +23,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
+from controllers.schemes import OFF
 from harness.closed_loop.runner import RunResult, design_for, energy_basis
 from harness.model.defaults import REFERENCE
 from harness.output.artifacts import RUN_ARRAYS, millimetres, replaced_atomically
@@ -55,7 +56,6 @@ WHOLE_RUN = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(
 
 # quantity names: the middle part of every entity path
 TIP, DIFFERENCE, FORCE = "tip", f"tip_minus_{REFERENCE}", "force"
-OFF = "off"  # the scheme without a controller: no observer, no observer-error panels
 CONTROLLED, RESIDUAL, OBSERVER, BEAM = "energy/controlled", "energy/residual", "observer_error", "beam"
 DOCUMENT = "/scenario"
 LAYOUT_PROPERTY = "blueprint_layout"

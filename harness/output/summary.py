@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import math
 
+from controllers.schemes import OFF
 from harness.model.defaults import REFERENCE
-
-OFF = "off"  # the scheme without a controller
 
 
 def _finite(value) -> bool:

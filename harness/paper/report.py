@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from harness.output.artifacts import write_text
-from harness.paper.reproduce import PAPER_DAMPING, POLE_CASES, energies, observer_error
+from harness.paper.reproduce import POLE_CASES, energies, observer_error
 from harness.paper.residual import claim_lines, residual_claim
+from plants.paper_data import PAPER_DAMPING
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:

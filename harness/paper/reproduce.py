@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PAPER_DAMPING = 0.02  # "2% modal damping in all modes"
-
+from plants.paper_data import PAPER_DAMPING
 
 
 @dataclass

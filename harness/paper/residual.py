@@ -20,11 +20,12 @@ from scipy.optimize import brentq
 
 from controllers.analysis import continuous_closed_loop, discrete_closed_loop, sampled_abscissa
 from controllers.runtime import DigitalController
+from plants.paper_data import PAPER_MODES
 
 PERIOD_FACTORS = (2.0, 1.0, 0.5, 0.25)  # of the study's control period (the default's: 10, 20, 40 and 80 kHz)
 ZETA6_SEARCHED = 0.05  # the stabilising mode-6 ratio is looked for below this (nan beyond)
 SCHEME = "rotating"
-RESIDUAL_MODE = 6
+RESIDUAL_MODE = PAPER_MODES  # the last of the paper's six
 
 
 def _with_mode_damping(model, zeta: float) -> SimpleNamespace:

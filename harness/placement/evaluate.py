@@ -33,6 +33,7 @@ from controllers.design import (
 )
 from controllers.margins import PlantForm, loop_margins
 from controllers.runtime import DigitalController
+from controllers.schemes import LAYOUT_SCHEMES
 from harness.model.candidates import Candidates
 from harness.model.scenario import Scenario
 from harness.parallel import forked_map
@@ -41,7 +42,6 @@ from plants.linearisation import physics_period
 from plants.protocol import Linearisation
 from plants.registry import make_plant
 
-SCHEMES = ("rotating", "nonrotating")  # the designed schemes: their gains depend on the layout
 # the loop margins a SISO layout reports (controllers.margins.Margins fields)
 MARGINS = ("gain_margin_db", "gain_margin_down_db", "phase_margin_deg", "stability_margin")
 
@@ -54,8 +54,8 @@ class Problem:
     column / row beside the candidates' when they are not among them."""
 
     def __init__(self, scenario: Scenario, candidates: Candidates) -> None:
-        if scenario.scheme not in SCHEMES:
-            raise InputError(f"placement designs a scheme per layout: --scheme must be one of {', '.join(SCHEMES)}, "
+        if scenario.scheme not in LAYOUT_SCHEMES:
+            raise InputError(f"placement designs a scheme per layout: --scheme must be one of {', '.join(LAYOUT_SCHEMES)}, "
                              f"got {scenario.scheme!r}")
         if scenario.spin_up:
             raise InputError("placement needs a constant spin (the loops are linearised at one rate); "

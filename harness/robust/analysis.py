@@ -16,16 +16,16 @@ from harness.robust.margins import Margin, margins, relative
 from harness.robust.parameters import PARAMETERS, normalised, search_range
 from harness.robust.simulators import TrialCache
 from harness.robust.worst import MAX_SIZE, WorstCase, axis_bound, direction_scores, directions, replay_scale, worst_case
+from plants.paper_data import PAPER_MODES  # bending modes whose frequencies are compared
+from plants.registry import PLANTS
 
 REPLAY_EFOLDS = 20  # the replay is scaled until its linear abscissa is this many e-foldings over the run
-LINEAR_PLANTS = ("fe", "modal")
-MODES = 6  # bending modes whose frequencies are compared
 CHUNKS = 4  # tasks the worst case's direction scores are split into
 
 
 def _bench(scenario: Scenario, schemes: tuple[str, ...], cache: str | None) -> Bench:
     plant = scenario.plant
-    model = fe_model if plant in LINEAR_PLANTS else TrialCache(None if cache is None else Path(cache))
+    model = fe_model if PLANTS[plant].linear else TrialCache(None if cache is None else Path(cache))
     return Bench(scenario, schemes, model)
 
 
@@ -86,7 +86,7 @@ def replay_task(scenario: Scenario, scheme: str, names: tuple[str, ...], ranges:
         for plant in plants:
             values = dict(combination)
             note = None
-            if plant not in LINEAR_PLANTS and "delay" in values:
+            if not PLANTS[plant].linear and "delay" in values:
                 periods = round(values["delay"] / s.control_period)
                 if abs(values["delay"] - periods * s.control_period) > 1e-15:
                     note = f"delay {values['delay']:.6g} s replayed as {periods} whole period(s): the {plant} plant steps whole periods"
@@ -174,7 +174,7 @@ def share_of_margin(scenario: Scenario, fe: dict, simulator: Scenario, ranges: d
     fe_scenario = replace(scenario, plant="fe")
     A_f, B_f, C_f = fe_model(fe_scenario)
     A_s, B_s, C_s = linearised(simulator)
-    freq = [np.array(plant_modes(s.plant, s.plant_spec(), MODES, **s.plant_options())["lambda"]) for s in (fe_scenario, simulator)]
+    freq = [np.array(plant_modes(s.plant, s.plant_spec(), PAPER_MODES, **s.plant_options())["lambda"]) for s in (fe_scenario, simulator)]
     offsets = freq[1] / freq[0] - 1
     static = [float(-(C @ np.linalg.solve(A, B))[0, 0]) for A, B, C in ((A_f, B_f, C_f), (A_s, B_s, C_s))]
     equivalent = {"ei_factor": float((1 + offsets[0]) ** 2), "actuator_gain": static[1] / static[0]}

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, replace
 
 from harness.model.scenario import MAX_DELAY_PERIODS, Scenario
+from harness.model.tables import check_names
 from plants.beam import InputError
 
 
@@ -53,16 +54,6 @@ SEARCH_DELAY_PERIODS = MAX_DELAY_PERIODS  # delays searched up to 100 control pe
 SEARCH_SPIN = (-0.99, 1.0)  # spin error (the beam's strain limit may end it earlier)
 SEARCH_DAMPING = 0.9
 OFFSET_RANGE = 0.01  # of the beam length: the default normalised range of a position error
-
-
-def check_names(flag: str, names: list[str], allowed) -> list[str]:
-    unknown = [n for n in names if n not in allowed]
-    if unknown:
-        raise InputError(f"{flag} takes {', '.join(allowed)}; got {', '.join(map(repr, unknown))}")
-    twice = sorted({n for n in names if names.count(n) > 1})
-    if twice:
-        raise InputError(f"{flag} names {', '.join(twice)} more than once; give each once")
-    return names
 
 
 def positions(scenario: Scenario, name: str) -> tuple[float, ...]:

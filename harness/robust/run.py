@@ -8,16 +8,17 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from harness.model.defaults import REFERENCE
 from harness.model.scenario import Scenario
 from harness.robust.analysis import Runner, analyse, share_of_margin
 from harness.robust.parameters import PARAMETERS, search_range, unit_ranges
+from plants.registry import PLANTS
 
 
 def default_schemes(scenario) -> tuple[str, ...]:
     """The schemes `robust` and validate's section run unless told: the gain schemes, and the scheduled
     one on a spin-up."""
-    from controllers.analysis import GAIN_SCHEMES
-    from controllers.scheduling import SCHEDULED
+    from controllers.schemes import GAIN_SCHEMES, SCHEDULED
 
     return (*GAIN_SCHEMES, SCHEDULED) if scenario.spin_up > 0 else GAIN_SCHEMES
 
@@ -53,9 +54,9 @@ def robustness(study, scenario: Scenario, plants: list[str], schemes: tuple[str,
             payload["plants"][plant] = analyse(replace(scenario, plant=plant), schemes, parameters, ranges, runner=runner,
                                                cache=cache, worst=worst and k == 0,
                                                replay_plants=tuple(plants) if worst and k == 0 else ())
-    if "fe" in plants:
-        payload["share"] = {p: share_of_margin(scenario, payload["plants"]["fe"], replace(scenario, plant=p), ranges)
-                            for p in plants if p not in ("fe", "modal")}
+    if REFERENCE in plants:
+        payload["share"] = {p: share_of_margin(scenario, payload["plants"][REFERENCE], replace(scenario, plant=p), ranges)
+                            for p in plants if not PLANTS[p].linear}
     payload["workers"] = count if workers != 1 or scheduler else 1
     payload["wall_s"] = time.perf_counter() - started
     payload["machine_cores"] = machine_cores()

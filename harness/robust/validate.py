@@ -6,9 +6,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from harness.model.defaults import REFERENCE
 from harness.robust.parameters import PARAMETERS
+from plants.registry import plants_where
 
-SIMULATED = ("fe", "exudyn", "mujoco")
+SIMULATED = plants_where(lambda p: p.own_modes)  # the modal plant is the FE plant reduced
 
 
 def robustness_section(study, plants: list[str], out: Path, *, workers: int | None, skip: str | None = None) -> tuple[str, dict]:
@@ -17,12 +19,12 @@ def robustness_section(study, plants: list[str], out: Path, *, workers: int | No
     from harness.robust.run import default_schemes, robustness
 
     heading = "## Robustness margins (design nominal, plant moved)"
-    chosen = [p for p in SIMULATED if p in plants and "fe" in plants]
+    chosen = [p for p in SIMULATED if p in plants and REFERENCE in plants]
     why = skip or (None if chosen else "no FE plant among the plants")
     if why:
         return (f"{heading}\n\nNot run ({why}); `validate --robustness` or `python -m harness robust --plant fe exudyn mujoco` "
                 "gives them.\n", {"skipped": why})
-    scenario = study.scenario(plant="fe")
+    scenario = study.scenario(plant=REFERENCE)
     folder = out / "robust"
     folder.mkdir(parents=True, exist_ok=True)
     payload, written = robustness(study, scenario, chosen, default_schemes(scenario), tuple(PARAMETERS), folder,

@@ -66,11 +66,10 @@ def study_sections(study, plants: list[str], duration: float, out: Path, results
 
 def spin_up_metrics(result) -> dict:
     """Tip RMS during the ramp and after it, peak force and peak tip deflection of one run."""
+    from harness.closed_loop.runner import rms
+
     ramp = result.scenario.spin_up
     during, after = result.time <= ramp, result.time > ramp
-
-    def rms(values: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
     return {"tip_rms_during": rms(result.tip[during]), "tip_rms_after": rms(result.tip[after]),
             "peak_force": float(np.max(np.abs(result.force))) if result.force.size else 0.0,
@@ -267,7 +266,7 @@ def _power_law(a0: float, v0: float, a1: float, v1: float, level: float) -> floa
 
 
 def amplitude_section(study, plants: list[str], duration: float, out: Path, results: dict, progress=None) -> tuple[str, dict]:
-    from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
+    from harness.closed_loop.runner import design_for, energy_basis, rms, run_closed_loop
     from harness.output.recording import write_recording
     from plants.registry import PlantUnavailable, make_plant
 
@@ -324,9 +323,9 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                     summary = mine.summary()
                     row = {"plant": plant_name, "initial": initial, "amplitude": amplitude, "saturation": saturation,
                            "scheme": scheme, "stable": summary["stable"], "diverged": summary["diverged"],
-                           "tip_rms": _rms(mine.tip), "peak_force": summary["peak_force"],
-                           "tip_rms_vs_fe": None if ref is None else _rms(mine.tip) / _rms(ref.tip) - 1,
-                           "waveform_vs_fe": None if ref is None else _rms(mine.tip - ref.tip) / _rms(ref.tip),
+                           "tip_rms": rms(mine.tip), "peak_force": summary["peak_force"],
+                           "tip_rms_vs_fe": None if ref is None else rms(mine.tip) / rms(ref.tip) - 1,
+                           "waveform_vs_fe": None if ref is None else rms(mine.tip - ref.tip) / rms(ref.tip),
                            "frequency_vs_fe": None, "start_force_vs_fe": None}
                     if scheme == "off" and ref is not None:
                         row["frequency_vs_fe"] = mode1_frequency(mine) / mode1_frequency(ref) - 1
@@ -394,10 +393,6 @@ def _start_amplitude(runs: dict, initial: str, plants: list[str]) -> float:
             if p == plant and i == initial:
                 return abs(float(result.field[0, 0, -1]))
     return math.nan
-
-
-def _rms(values: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(values**2)))
 
 
 def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:

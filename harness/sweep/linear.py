@@ -32,6 +32,7 @@ from harness.sweep.spec import Point
 from plants.beam import Beam
 from plants.fe_model import FEModel, SpinPieces, damping_matrix, planar_modes, spin_pieces
 from plants.fe_plant import FE_PLANT_ELEMENTS, ModalPlant, fe_reduced_state_space, fe_state_space
+from plants.registry import PLANTS
 
 CACHE_SIZE = 64  # plant configurations / controllers kept per process
 
@@ -71,7 +72,7 @@ def plant_matrices(scenario: Scenario, modes: int | None = None) -> tuple[np.nda
     """(A, B, C) of the linear plant the harness would build for ``scenario`` (gains not applied);
     with ``modes``, the FE plant on its first ``modes`` planar modes."""
     options = tuple(scenario.plant_options().items())  # a study's discretisation
-    if scenario.plant == "fe":
+    if PLANTS[scenario.plant].reducible:  # the FE plant, from its assembled pieces
         fe, planar = _fe_model(scenario.setup, options, scenario.eta, scenario.ei_factor, scenario.rho_a_factor, scenario.spin_error)
         damping = damping_matrix(fe, zeta=scenario.damping, model=scenario.damping_model, modes=planar)
         layout = scenario.plant_spec().layout

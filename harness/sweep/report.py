@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.schemes import SCHEME_TABLE
 from harness.model.scenario import SCHEMES, Scenario
 from harness.output.artifacts import save_figure, write_text
 from harness.output.provenance import provenance_lines
@@ -18,7 +19,6 @@ from harness.sweep.spec import FIELD_TYPES, Section, SweepSpec
 
 FEW = 6  # an axis with at most this many values becomes facets or lines, not a plot axis
 MAX_FACETS = 12
-SCHEME_NAMES = {"rotating": "scheme 1", "nonrotating": "scheme 2", "published": "published gains", "off": "off"}
 NOMINAL = Scenario()
 GROUPING = ("plant", "damping", "scheme")  # a boundary is reported per these
 
@@ -72,7 +72,7 @@ def _order(axis: str, value) -> tuple:
 
 
 def label(axes: tuple[str, ...], values: tuple) -> str:
-    parts = [SCHEME_NAMES.get(v, v) if a == "scheme" else (v if a == "plant" else f"{a}={_fmt(v)}")
+    parts = [SCHEME_TABLE[v].label if a == "scheme" else (v if a == "plant" else f"{a}={_fmt(v)}")
              for a, v in zip(axes, values, strict=True)]
     return ", ".join(parts) or "all points"
 
@@ -330,7 +330,7 @@ def write_summary(path: Path, spec: SweepSpec, rows: list[dict], outcome: Outcom
                       "|---|---|---|---|---|---|---|"]
             for b in found:
                 largest = "-" if b["largest_abscissa"] is None else f"{b['largest_abscissa']:.4g}"
-                lines.append(f"| {b['plant']} | {b['damping']:g} | {SCHEME_NAMES.get(b['scheme'], b['scheme'])} | "
+                lines.append(f"| {b['plant']} | {b['damping']:g} | {SCHEME_TABLE[b['scheme']].label} | "
                              f"{boundary_text(b)} | {boundary_text(b['worst'])} | {b['worst']['where']} | {largest} |")
             lines += ["", *comparison(found), ""]
         if section.sampled:

@@ -41,18 +41,18 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.scheduling import SCHEDULED
+from controllers.schemes import SCHEDULED
 from harness.model.scenario import Scenario
 from harness.model.study import load_study
 from harness.model.tables import parse_setup, read_toml
 from plants.beam import Beam, InputError
 from plants.fe_plant import FE_PLANT_ELEMENTS
 from plants.protocol import MAX_SEED
+from plants.registry import PLANTS, plants_where
 
 SECTIONS = {"simulate": ("grid", "monte_carlo", "recordings"), "stability": ("grid", "monte_carlo", "loop", "modes")}
 TOP_LEVEL = ("name", "description", "per_point_limit", "base", *SECTIONS)
 LOOPS = ("continuous", "sampled")
-LINEAR_PLANTS = ("fe", "modal")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 DEFAULT_LIMIT = 120.0  # s per time-simulated point
 DEFAULT_RECORDINGS = 3
@@ -200,8 +200,8 @@ def _loop(value, where: str) -> str:
 def _check_linear(point: Point, where: str) -> None:
     """The vectorised path needs a constant-spin linear loop: say which entry breaks it."""
     s = point.scenario
-    if s.plant not in LINEAR_PLANTS:
-        raise InputError(f"{where}: the stability method needs a linear plant ({', '.join(LINEAR_PLANTS)}), "
+    if not PLANTS[s.plant].linear:
+        raise InputError(f"{where}: the stability method needs a linear plant ({', '.join(plants_where(lambda p: p.linear))}), "
                          f"got plant {s.plant!r}; "
                          "use [simulate] for it")
     if s.saturation is not None:
@@ -212,8 +212,9 @@ def _check_linear(point: Point, where: str) -> None:
     if s.scheme == SCHEDULED:
         raise InputError(f"{where}: the scheduled scheme follows a spin profile (at constant spin it is the rotating "
                          "scheme); use [simulate] for it")
-    if point.plant_modes is not None and s.plant != "fe":
-        raise InputError(f"{where}: modes reduces the fe plant; the {s.plant} plant is already {s.plant} (drop modes)")
+    if point.plant_modes is not None and not PLANTS[s.plant].reducible:
+        reducible = " and ".join(plants_where(lambda p: p.reducible))
+        raise InputError(f"{where}: modes reduces the {reducible} plant; the {s.plant} plant is already {s.plant} (drop modes)")
     if s.delay and point.method == "continuous":
         raise InputError(f"{where}: delay {s.delay:g} s needs loop = \"sampled\" (the continuous loop has no delay)")
     if s.delay_samples and point.method == "continuous":

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.schemes import DESIGNED_SCHEMES
 from harness.model.defaults import REFERENCE
+from plants.paper_data import PAPER_MODES as MODES  # "the first six modes": 4 controlled, 2 residual
 
-DESIGNED_SCHEMES = ("rotating", "nonrotating", "published", "scheduled")  # the schemes with a controller
-MODES = 6  # "the first six modes": 4 controlled, 2 residual
 NUMERICAL_DAMPING_BOUND = 0.25  # |sigma / sigma_FE - 1| at zeta = 0 beyond which a plant is flagged (the issue's)
 
 # Tolerances against the FE plant, per plant and check (values measured with `validate`, the

@@ -11,13 +11,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.schemes import DESIGNED_SCHEMES  # noqa: E402
 from harness.model.defaults import REFERENCE  # noqa: E402
 from harness.model.scenario import ALL_SCHEMES  # noqa: E402
 from harness.output.artifacts import millimetres, save_figure, write_text  # noqa: E402
 from harness.output.colours import plant_rgb  # noqa: E402
 from harness.output.summary import summary_markdown  # noqa: E402
 from harness.paper.residual import claim_lines  # noqa: E402
-from harness.validation.agreement import DESIGNED_SCHEMES, MODES, REASONS, TOLERANCES  # noqa: E402
+from harness.validation.agreement import MODES, REASONS, TOLERANCES  # noqa: E402
 from plants.beam import DEFAULT_ETA  # noqa: E402
 from plants.protocol import DEFAULT_CONTROL_PERIOD, DEFAULT_TIP_LOAD  # noqa: E402
 

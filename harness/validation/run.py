@@ -32,8 +32,9 @@ from tqdm import tqdm
 from harness import stops
 from harness.parallel import forked_map, machine_cores
 from harness.validation.agreement import MODES, agreement, numerical_damping
+from plants.registry import PLANTS
 
-DEFAULT_PLANTS = ("fe", "modal", "exudyn", "mujoco")
+DEFAULT_PLANTS = tuple(PLANTS)
 
 
 @dataclass
