@@ -86,7 +86,7 @@ def validate_command(argv: list[str]) -> None:
     else:
         from harness.cli.modes import frequencies
 
-        if args.plant == "fe":  # the simulators' analyses are slower; their checks come before them
+        if args.plant in (None, "fe"):  # the simulators' analyses are slower; their checks come before them
             frequencies(args)
 
 

@@ -317,3 +317,42 @@ def test_a_spin_up_study_asked_at_constant_spin_drops_its_ramp_shape():
     assert steady.spin_up == 0 and steady.spin_profile == Scenario.spin_profile and steady.eta == ramp.eta
     with pytest.raises(InputError, match="shapes a spin-up"):
         study.scenario(spin_up=0.0, spin_profile="cycloidal")
+
+
+# ---- modes STUDY.toml: the study's beam, spin, damping and mesh; options replace them -----------------
+
+
+def _modes(*argv: str) -> dict:
+    from harness.cli import build_parser
+    from harness.cli.modes import frequencies
+
+    return frequencies(build_parser("modes").parse_args(["modes", "--count", "3", *argv]))
+
+
+def test_modes_takes_a_study_file_and_options_replace_its_values(tmp_path: Path):
+    study = tmp_path / "short.toml"
+    study.write_text('plant = "fe"\n[beam]\nlength = 0.6\ntip_mass = 0.01\n[spin]\neta = 2.0\n'
+                     '[damping]\nratio = 0.01\nmodel = "mass"\n[plants.fe]\nelements = 16\n')
+    from_study = _modes(str(study))
+    assert from_study == _modes("--length", "0.6", "--tip-mass", "0.01", "--eta", "2", "--damping", "0.01",
+                                "--damping-model", "mass", "--elements", "16")
+    assert (from_study["elements"], from_study["damping"], from_study["damping_model"]) == (16, 0.01, "mass")
+    assert from_study["eta"] == pytest.approx(2.0, rel=1e-12)
+    replaced = _modes(str(study), "--eta", "3", "--elements", "24", "--length", "0.8", "--damping", "0.02",
+                      "--damping-model", "modal")
+    assert replaced == _modes("--length", "0.8", "--tip-mass", "0.01", "--eta", "3", "--elements", "24")
+
+
+def test_modes_reads_the_studys_plant_and_refuses_one_without_its_own_modes(tmp_path: Path):
+    study = tmp_path / "modal.toml"
+    study.write_text('plant = "modal"\n')
+    with pytest.raises(InputError, match="--plant must be one of fe, exudyn, mujoco, got 'modal'"):
+        _modes(str(study))
+    assert _modes(str(study), "--plant", "fe")["plant"] == "fe"
+
+
+def test_modes_beam_option_clashing_with_the_studys_section_is_one_line(tmp_path: Path):
+    study = tmp_path / "section.toml"
+    study.write_text("[beam]\narea = 1e-4\nsecond_moment = 1e-9\n")
+    with pytest.raises(InputError, match=r"the beam options on the study's \[beam\]: give area or depth, not both"):
+        _modes(str(study), "--depth", "0.01")

@@ -1,4 +1,5 @@
-"""`python -m harness modes`: natural frequencies, nondimensional, bending and axial told apart."""
+"""`python -m harness modes [STUDY.toml]`: natural frequencies, nondimensional, bending and axial told
+apart (a study's beam, spin, damping and plant options, the command line's options replacing them)."""
 
 from __future__ import annotations
 
@@ -9,14 +10,18 @@ import numpy as np
 from harness.cli.options import (
     add_beam_arguments,
     add_damping_model_argument,
-    beam_from_args,
+    add_study_argument,
+    beam_from_study,
     check_elements,
     is_default_beam,
     refuse_inapplicable,
-    spin_from_args,
+    spin_from_study,
+    study_from_args,
 )
+from harness.model.defaults import REFERENCE
 from harness.output.artifacts import json_text
 from plants.beam import InputError
+from plants.damping import DEFAULT_DAMPING_MODEL
 from plants.paper_data import PAPER_DAMPING, TABLE1_ETA0, TABLE1_ETA3
 from plants.registry import PLANTS, plants_where
 
@@ -27,26 +32,35 @@ PER_MODE = ("zeta", "zeta_integrated", "integrator_decay_rate", "integrator_freq
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plant", default="fe", help=f"which model: {' | '.join(MODE_PLANTS)} (default fe)")
-    add_beam_arguments(parser, elements=None)
-    parser.add_argument("--segments", type=int, help="mujoco only: rigid segments of the chain (default: the plant's, 24)")
+    add_study_argument(parser)
+    parser.add_argument("--plant", help=f"which model: {' | '.join(MODE_PLANTS)} (default: the study's, else {REFERENCE})")
+    add_beam_arguments(parser, elements=None, study=True)
+    parser.add_argument("--segments", type=int,
+                        help="mujoco only: rigid segments of the chain (default: the study's, else the plant's, 24)")
     parser.add_argument("--axial", action=argparse.BooleanOptionalAction, help="fe only: keep the axial DOFs (default on)")
     parser.add_argument("--count", type=int, default=10, help="bending modes to list (default 10)")
-    parser.add_argument("--damping", type=float, default=PAPER_DAMPING,
-                        help=f"material damping ratio for the zeta column (default {PAPER_DAMPING:g})")
-    add_damping_model_argument(parser)
+    parser.add_argument("--damping", type=float,
+                        help=f"material damping ratio for the zeta column (default: the study's, else {PAPER_DAMPING:g})")
+    add_damping_model_argument(parser, default=None)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _plant_and_beam(args: argparse.Namespace):
+    """(study, plant, beam): the study's (or the paper's), the command line's options in place of its values."""
+    study = study_from_args(args)
+    plant = args.plant or study.plant or REFERENCE
+    if plant not in MODE_PLANTS:
+        raise InputError(f"--plant must be one of {', '.join(MODE_PLANTS)}, got {plant!r}")
+    return study, plant, beam_from_study(study, args)
+
+
 def frequencies(args: argparse.Namespace) -> dict:
-    if args.plant not in MODE_PLANTS:
-        raise InputError(f"--plant must be one of {', '.join(MODE_PLANTS)}, got {args.plant!r}")
-    info = PLANTS[args.plant]
-    refuse_inapplicable(args.plant, "plant", {f"--{mesh}": (getattr(args, mesh), tuple(p for p in MODE_PLANTS if PLANTS[p].mesh == mesh))
-                                              for mesh in ("elements", "segments")}
+    study, plant, beam = _plant_and_beam(args)
+    info = PLANTS[plant]
+    refuse_inapplicable(plant, "plant", {f"--{mesh}": (getattr(args, mesh), tuple(p for p in MODE_PLANTS if PLANTS[p].mesh == mesh))
+                                         for mesh in ("elements", "segments")}
                         | {"--axial/--no-axial": (args.axial, plants_where(lambda p: p.axial is None))})
-    beam = beam_from_args(args)
-    spin = spin_from_args(beam, args)
+    spin = spin_from_study(study, beam, args)
     if args.elements is not None:
         check_elements(args.elements)
     if args.count < 1:
@@ -54,13 +68,16 @@ def frequencies(args: argparse.Namespace) -> dict:
     from plants.protocol import PlantSpec
     from plants.registry import plant_default, plant_modes
 
-    spec = PlantSpec(beam=beam, spin=spin, damping_ratio=args.damping, damping_model=args.damping_model)
+    damping = next((z for z in (args.damping, study.damping.ratio) if z is not None), PAPER_DAMPING)
+    model = study.damping.model or DEFAULT_DAMPING_MODEL  # the command line's law is in the study (study_from_args)
+    spec = PlantSpec(beam=beam, spin=spin, damping_ratio=damping, damping_model=model)
     given = {info.mesh: getattr(args, info.mesh)} | ({"axial": args.axial} if info.axial is None else {})
-    options = {k: v for k, v in given.items() if v is not None}  # the rest: the plant's own defaults (its mesh)
-    result = plant_modes(args.plant, spec, args.count, **options)
+    # the study's [plants.NAME] options, the command line's in their place; the rest: the plant's own defaults (its mesh)
+    options = study.plants.options(plant) | {k: v for k, v in given.items() if v is not None}
+    result = plant_modes(plant, spec, args.count, **options)
     bending, axial = np.asarray(result["lambda"]), np.asarray(result["axial_lambda"])
     axial_flag = args.axial is not False if info.axial is None else info.axial
-    elements = options.get(info.mesh, plant_default(args.plant, info.mesh))
+    elements = options.get(info.mesh, plant_default(plant, info.mesh))
     scale = beam.frequency_scale
     omega = bending * scale
     # the discretisation error, estimated as the change on doubling the plant's resolution (about
@@ -68,10 +85,10 @@ def frequencies(args: argparse.Namespace) -> dict:
     finer = min(2 * elements, info.mesh_limit)
     error = None
     if finer > elements:
-        fine = np.asarray(plant_modes(args.plant, spec, len(bending), **(options | {info.mesh: finer}))["lambda"])
+        fine = np.asarray(plant_modes(plant, spec, len(bending), **(options | {info.mesh: finer}))["lambda"])
         error = (bending / fine - 1).tolist()
     return {
-        "plant": args.plant,
+        "plant": plant,
         "lambda": bending.tolist(),
         "axial_lambda": axial.tolist(),
         "omega_rad_s": omega.tolist(),
@@ -81,8 +98,8 @@ def frequencies(args: argparse.Namespace) -> dict:
         "elements": elements,  # FE and Exudyn elements, MuJoCo segments
         "plane": beam.plane,
         "axial": axial_flag,
-        "damping": args.damping,
-        "damping_model": args.damping_model,
+        "damping": damping,
+        "damping_model": model,
         "discretisation_error": error,  # per mode, lambda / lambda at twice the resolution - 1 (None at the limit)
         "discretisation_elements": finer if error is not None else None,
     } | {key: result[key] for key in PER_MODE}
@@ -107,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         f"axial DOFs {'on' if result['axial'] else 'off'}, eta = {result['eta']:.4f} "
         f"(Omega = {result['omega_spin_rad_s']:.2f} rad/s, {result['omega_spin_rad_s'] * 30 / np.pi:.0f} rpm)"
     )
-    beam = beam_from_args(args)
+    beam = _plant_and_beam(args)[2]
     paper = None
     if is_default_beam(beam.with_plane("inplane")) and abs(result["eta"]) < 1e-12:
         paper = ("Table 1, eta = 0", TABLE1_ETA0)

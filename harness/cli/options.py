@@ -27,20 +27,26 @@ BEAM_OPTIONS = {
 }
 
 
-def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int | None = DESIGN_ELEMENTS) -> None:
-    """The beam's options; ``elements`` None: --elements defaults to None (the command resolves it)."""
+def add_beam_arguments(parser: argparse.ArgumentParser, *, elements: int | None = DESIGN_ELEMENTS, study: bool = False) -> None:
+    """The beam's options; ``elements`` None: --elements defaults to None (the command resolves it).
+    ``study``: they default to None and replace a study's values where given (beam_from_study; the
+    tip body's options are add_study_argument's)."""
     default = Beam()
-    group = parser.add_argument_group(f"beam and spin (default: the paper's beam at eta = {DEFAULT_ETA:g})")
+    group = parser.add_argument_group(f"beam and spin (default: {'the study, else ' * study}the paper's beam at eta = {DEFAULT_ETA:g})")
     group.add_argument("--elements", type=int, default=elements,
                        help=f"number of equal elements (default {elements or DESIGN_ELEMENTS})")
     spin = group.add_mutually_exclusive_group()
     spin.add_argument("--eta", type=float, help=f"spin Omega / sqrt(EI/(rho A L^4)) (default {DEFAULT_ETA:g})")
     spin.add_argument("--rpm", type=float, help="spin in revolutions per minute")
     spin.add_argument("--omega", type=float, help="spin in rad/s")
-    group.add_argument("--plane", default=default.plane, help=f"bending plane: {' | '.join(PLANES)} (default {default.plane})")
+    group.add_argument("--plane", default=None if study else default.plane,
+                       help=f"bending plane: {' | '.join(PLANES)} (default {default.plane})")
     for name, text in BEAM_OPTIONS.items():
+        if study and name in TIP_OPTIONS:
+            continue
         value = getattr(default, name)
-        group.add_argument(f"--{name.replace('_', '-')}", type=float, default=value, help=f"{text} (default {value:g})")
+        group.add_argument(f"--{name.replace('_', '-')}", type=float, default=None if study else value,
+                           help=f"{text} (default {value:g})")
 
 
 def add_damping_model_argument(parser: argparse.ArgumentParser, default: str | None = DEFAULT_DAMPING_MODEL) -> None:
@@ -56,6 +62,24 @@ def beam_from_args(args: argparse.Namespace) -> Beam:
 
 def spin_from_args(beam: Beam, args: argparse.Namespace) -> Spin:
     return spin_from(beam, eta=args.eta, rpm=args.rpm, omega=args.omega)
+
+
+def beam_from_study(study, args: argparse.Namespace) -> Beam:
+    """The study's beam with the beam options given (add_beam_arguments(study=True)) in place of its [beam] values."""
+    given = {name: getattr(args, name) for name in BEAM_OPTIONS if name not in TIP_OPTIONS and getattr(args, name) is not None}
+    given |= {} if args.plane is None else {"plane": args.plane}
+    try:
+        table = msgspec.structs.replace(study.beam, **given)
+    except ValueError as error:  # a clash with the study's section (area with --depth)
+        raise InputError(f"the beam options on the study's [beam]: {error}") from None
+    return table.beam()
+
+
+def spin_from_study(study, beam: Beam, args: argparse.Namespace) -> Spin:
+    """The spin given on the command line, else the study's (its final rate), else the default."""
+    if args.eta is None and args.rpm is None and args.omega is None:
+        return spin_from(beam, eta=study.spin.values(beam)[0].get("eta"))
+    return spin_from_args(beam, args)
 
 
 def check_elements(value: int) -> int:
