@@ -23,9 +23,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.schemes import OFF  # noqa: E402
 from harness.model.defaults import REFERENCE  # noqa: E402
 from harness.output.artifacts import save_figure  # noqa: E402
-from harness.output.colours import plant_rgb  # noqa: E402
+from harness.output.amplitudes import percent, table_row  # noqa: E402
 
 THRESHOLDS = (0.01, 0.05)  # relative departures from the FE plant whose crossing amplitude is reported
 # departures from the FE plant against the start amplitude: every scheme's tip RMS and, for the
@@ -169,9 +170,10 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
              "max frozen abscissa [1/s] | max Euler-lag ratio | stable |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
-        lines.append(f"| {r['plant']} | {r['scheme']} | {r['damping']:g} | {r['tip_rms_during'] * 1e3:.4f} | {_pct(r['during_vs_fe'])} | "
-                     f"{r['tip_rms_after'] * 1e3:.4f} | {_pct(r['after_vs_fe'])} | {r['peak_force']:.4g} | "
-                     f"{r['max_frozen_abscissa']:+.4g} | {r['max_euler_lag_ratio']:.3f} | {'yes' if r['stable'] else '**no**'} |")
+        lines.append(table_row(r["plant"], r["scheme"], f"{r['damping']:g}", f"{r['tip_rms_during'] * 1e3:.4f}",
+                               percent(r["during_vs_fe"]), f"{r['tip_rms_after'] * 1e3:.4f}", percent(r["after_vs_fe"]),
+                               f"{r['peak_force']:.4g}", f"{r['max_frozen_abscissa']:+.4g}", f"{r['max_euler_lag_ratio']:.3f}",
+                               "yes" if r["stable"] else "**no**"))
     lines += ["", "Frozen-spin abscissa along the path [1/s]:", "",
               "| Omega [rad/s] | " + " | ".join(f"{s} z={d:g}" for s, d in path) + " |",
               "|---:|" + "---:|" * len(path)]
@@ -182,10 +184,6 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
             "frozen_abscissa": [{"scheme": s, "damping": d, "abscissa": v.tolist(), "euler_lag_ratio": lag[(s, d)].tolist()}
                                 for (s, d), v in path.items()]}
     return "\n".join(lines), data
-
-
-def _pct(value) -> str:
-    return "" if value is None or not math.isfinite(value) else f"{value * 100:+.2f} %"
 
 
 def _plot_path(path: Path, rates: np.ndarray, abscissae: dict) -> Path:
@@ -266,15 +264,33 @@ def _power_law(a0: float, v0: float, a1: float, v1: float, level: float) -> floa
 
 
 def amplitude_section(study, plants: list[str], duration: float, out: Path, results: dict, progress=None) -> tuple[str, dict]:
-    from harness.closed_loop.runner import design_for, energy_basis, rms, run_closed_loop
-    from harness.output.recording import write_recording
+    """Run the starts and saturations on every plant, compute each plant's departure from FE
+    (amplitude_numbers) and render them (harness.output.amplitudes): markdown and its JSON."""
+    from harness.output.amplitudes import amplitude_markdown, plot_amplitudes, record_amplitudes
+
+    runs, forces = amplitude_runs(study, plants, duration, results, progress)
+    initials, saturations, schemes = study.initials(), study.saturations(), list(study.schemes())
+    recordings = record_amplitudes(out, runs, initials, saturations)
+    rows, thresholds = amplitude_numbers(study, plants, runs, forces)
+    figure = plot_amplitudes(out / "amplitude_departure.png", rows, schemes, THRESHOLDS)
+    text = amplitude_markdown(rows, thresholds, plants=plants, schemes=schemes, initials=initials, saturations=saturations,
+                              damping=study.scenario().damping, duration=duration, levels=THRESHOLDS, figure=figure,
+                              recordings=recordings)
+    return text, {"rows": rows, "thresholds": thresholds, "recordings": recordings}
+
+
+def amplitude_runs(study, plants: list[str], duration: float, results: dict, progress=None) -> tuple[dict, dict]:
+    """Every plant x start x saturation x scheme run ((plant, initial, saturation, scheme) -> RunResult;
+    the standard validation's runs reused) and the tip force holding each start in each plant's own
+    static solution ((plant, initial) -> N)."""
+    from harness.closed_loop.runner import design_for, energy_basis, run_closed_loop
     from plants.registry import PlantUnavailable, make_plant
 
     damping = study.scenario().damping
     initials, saturations = study.initials(), study.saturations()
     schemes = list(study.schemes())
     runs: dict = {}
-    forces: dict = {}  # the tip force holding each start, by each plant's own static solution
+    forces: dict = {}
     for plant_name in plants:
         for initial in initials:
             base = study.scenario(plant=plant_name, damping=damping, duration=duration, initial=initial)
@@ -286,7 +302,7 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
             energy = energy_basis(base)
             for saturation in saturations:
                 for scheme in schemes:
-                    if scheme == "off" and saturation is not None:
+                    if scheme == OFF and saturation is not None:
                         continue  # no force to saturate: the unsaturated run stands for it
                     scenario = replace(base, scheme=scheme, saturation=saturation)
                     done = results.get((plant_name, scheme, damping))
@@ -299,20 +315,23 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                         progress.write(f"amplitudes: {plant_name:>6} {initial:>22} saturation {saturation} {scheme:>11} "
                                        f"{result.wall_s:6.2f} s{'  DIVERGED' if result.diverged else ''}\n")
             plant.close()
-    recordings = []
-    for initial in initials:
-        for saturation in saturations:
-            chosen = [r for (p, i, s, _), r in runs.items() if i == initial and s == saturation]
-            if chosen:
-                name = f"amplitude_{initial.replace(':', '_')}_saturation_{_saturation(saturation).replace(' ', '')}.rrd"
-                recordings.append(str(write_recording(out / name, chosen)))
+    return runs, forces
+
+
+def amplitude_numbers(study, plants: list[str], runs: dict, forces: dict) -> tuple[list[dict], list[dict]]:
+    """Per plant, saturation, scheme and start: the departures from the FE plant (rows), and per
+    departure metric the amplitudes where it passes THRESHOLDS (crossing)."""
+    from harness.closed_loop.runner import rms
+
+    initials, saturations = study.initials(), study.saturations()
+    schemes = list(study.schemes())
     length = study.scenario().design_beam().length
     amplitudes = [_start_amplitude(runs, initial, plants) / length for initial in initials]
     rows, thresholds = [], []
     for plant_name in plants:
         for saturation in saturations:
             for scheme in schemes:
-                if scheme == "off" and saturation is not None:
+                if scheme == OFF and saturation is not None:
                     continue  # no force to saturate: its unsaturated rows stand for it
                 series = []
                 for initial, amplitude in zip(initials, amplitudes):
@@ -327,7 +346,7 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                            "tip_rms_vs_fe": None if ref is None else rms(mine.tip) / rms(ref.tip) - 1,
                            "waveform_vs_fe": None if ref is None else rms(mine.tip - ref.tip) / rms(ref.tip),
                            "frequency_vs_fe": None, "start_force_vs_fe": None}
-                    if scheme == "off" and ref is not None:
+                    if scheme == OFF and ref is not None:
                         row["frequency_vs_fe"] = mode1_frequency(mine) / mode1_frequency(ref) - 1
                         mine_f, ref_f = forces.get((plant_name, initial)), forces.get((REFERENCE, initial))
                         if mine_f is not None and ref_f:
@@ -342,48 +361,7 @@ def amplitude_section(study, plants: list[str], duration: float, out: Path, resu
                         thresholds.append({"plant": plant_name, "scheme": scheme, "saturation": saturation, "metric": metric,
                                            **{f"passes_{level:g}": crossing([r["amplitude"] for r in series], values, level)
                                               for level in THRESHOLDS}})
-    figure = _plot_amplitudes(out / "amplitude_departure.png", rows, schemes)
-    lines = ["## Large deflections: departure from the FE plant against the start amplitude", "",
-             f"Starts {', '.join(initials)} (amplitude = tip deflection / L), saturation "
-             f"{', '.join(map(_saturation, saturations))}, damping {damping:g}, {duration:g} s. "
-             "The FE plant is linear; Exudyn (ANCF) and MuJoCo (hinge chain) are geometrically exact. 'tip RMS vs FE' is the "
-             "ratio of tip RMS over the run minus 1, 'waveform vs FE' the RMS of the tip difference over the FE tip RMS "
-             "(phase drift included); 'mode-1 frequency vs FE' compares the open-loop (off) free decay's projected mode-1 "
-             "frequency, 'start force vs FE' the tip force holding the start in each plant's own static solution.", "",
-             "| plant | scheme | saturation | amplitude | tip RMS [mm] | tip RMS vs FE | waveform vs FE | "
-             "mode-1 frequency vs FE | start force vs FE | peak force [N] | stable |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
-    for r in rows:
-        lines.append(f"| {r['plant']} | {r['scheme']} | {_saturation(r['saturation'])} | "
-                     f"{r['amplitude']:g} | {r['tip_rms'] * 1e3:.4f} | {_pct(r['tip_rms_vs_fe'])} | {_pct(r['waveform_vs_fe'])} | "
-                     f"{_pct(r['frequency_vs_fe'])} | {_pct(r['start_force_vs_fe'])} | "
-                     f"{r['peak_force']:.4g} | {'yes' if r['stable'] else '**no**'}{' (diverged)' if r['diverged'] else ''} |")
-    lines += ["", "Stability per scheme over the amplitudes (each plant):", "",
-              "| scheme | saturation | " + " | ".join(plants) + " |", "|---|---|" + "---|" * len(plants)]
-    for saturation in saturations:
-        for scheme in schemes:
-            if scheme == "off" and saturation is not None:
-                continue
-            cells = []
-            for plant_name in plants:
-                mine = [r for r in rows if (r["plant"], r["scheme"], r["saturation"]) == (plant_name, scheme, saturation)]
-                unstable = [f"{r['amplitude']:g}" for r in mine if not r["stable"]]
-                cells.append("" if not mine else "stable at all" if not unstable else "**unstable at " + ", ".join(unstable) + "**")
-            lines.append(f"| {scheme} | {_saturation(saturation)} | " + " | ".join(cells) + " |")
-    lines += ["", "Amplitude (tip deflection / L) where the departure from the FE plant passes "
-              + " and ".join(f"{level:.0%}" for level in THRESHOLDS) + ":", "",
-              "| plant | scheme | saturation | metric | " + " | ".join(f"passes {level:.0%}" for level in THRESHOLDS) + " |",
-              "|---|---|---|---|" + "---|" * len(THRESHOLDS)]
-    for t in thresholds:
-        lines.append(f"| {t['plant']} | {t['scheme']} | {_saturation(t['saturation'])} | "
-                     f"{t['metric'].replace('_vs_fe', '').replace('_', ' ')} | "
-                     + " | ".join(t[f"passes_{level:g}"] for level in THRESHOLDS) + " |")
-    lines += ["", f"![departure from FE]({figure.name})", "", "Recordings: " + ", ".join(f"`rerun {p}`" for p in recordings)]
-    return "\n".join(lines), {"rows": rows, "thresholds": thresholds, "recordings": recordings}
-
-
-def _saturation(value: float | None) -> str:
-    return "none" if value is None else f"{value:g} N"
+    return rows, thresholds
 
 
 def _start_amplitude(runs: dict, initial: str, plants: list[str]) -> float:
@@ -393,29 +371,3 @@ def _start_amplitude(runs: dict, initial: str, plants: list[str]) -> float:
             if p == plant and i == initial:
                 return abs(float(result.field[0, 0, -1]))
     return math.nan
-
-
-def _plot_amplitudes(path: Path, rows: list[dict], schemes: list[str]) -> Path:
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    panels = (("tip_rms_vs_fe", "|tip RMS / FE - 1| [%]", schemes), ("frequency_vs_fe", "|mode-1 frequency / FE - 1| [%] (off)", ["off"]),
-              ("start_force_vs_fe", "|start tip force / FE - 1| [%]", ["off"]))
-    for ax, (metric, title, shown) in zip(axes, panels):
-        for plant in sorted({r["plant"] for r in rows} - {REFERENCE}):
-            for scheme in shown:
-                series = [r for r in rows if r["plant"] == plant and r["scheme"] == scheme and r["saturation"] is None
-                          and r[metric] is not None]
-                if series:
-                    ax.plot([r["amplitude"] for r in series], [max(abs(r[metric]) * 100, 1e-4) for r in series], marker="o",
-                            label=f"{plant} {scheme}" if len(shown) > 1 else plant,
-                            color=plant_rgb(plant) if len(shown) == 1 else None)  # one plant per line: its colour
-        for level in THRESHOLDS:
-            ax.axhline(level * 100, color="grey", ls="--", lw=0.8)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("start amplitude (tip deflection / L)")
-        ax.set_title(title)
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    save_figure(fig, path)
-    return path
