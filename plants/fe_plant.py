@@ -269,11 +269,16 @@ class ModalPlant(LinearPlant):
 def fe_modes(spec: PlantSpec, count: int = 6, *, elements: int = FE_PLANT_ELEMENTS, axial: bool = True) -> dict:
     """Frequencies of the full-order FE plant (complex modes: Coriolis included) and each bending
     mode's damping ratio under the spec's damping law, from the damped state matrix; exact ZOH,
-    so the integrator adds nothing. ``axial`` False: the inextensible model."""
-    lam, axial_lam = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=axial, count=count)
-    fe = assemble(spec.beam, spec.spin.omega, elements, axial=axial)
-    D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
-    return _exact_modes(spec, lam, axial_lam, linalg.eigvals(state_matrix(fe.M, fe.G + D, fe.K)))
+    so the integrator adds nothing. ``axial`` False: the inextensible model. With axial DOFs,
+    "zeta_inextensible" holds each mode's ratio in the inextensible model: what the Coriolis
+    coupling with the axial motion moves the ratio from (harness.validation.agreement)."""
+    def table(extensible: bool) -> dict:
+        lam, axial_lam = natural_frequencies(spec.beam, spec.spin.omega, elements=elements, axial=extensible, count=count)
+        fe = assemble(spec.beam, spec.spin.omega, elements, axial=extensible)
+        D = damping_matrix(fe, zeta=spec.damping_ratio, model=spec.damping_model)
+        return _exact_modes(spec, lam, axial_lam, linalg.eigvals(state_matrix(fe.M, fe.G + D, fe.K)))
+
+    return table(True) | {"zeta_inextensible": table(False)["zeta"]} if axial else table(False)
 
 
 def modal_modes(spec: PlantSpec, count: int = 6, *, modes: int = 6, elements: int = DESIGN_ELEMENTS) -> dict:

@@ -44,6 +44,18 @@ def test_two_second_closed_loop_tracks_the_fe_plant(plant):
         assert r.summary()["tip_rms_last"] < 1e-3 * r.summary()["tip_rms_first"]
 
 
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "studies").glob("*.toml")))
+def test_example_study_passes_every_agreement_check(tmp_path, name):
+    """`validate STUDY --quick --strict` on every example study as users run it (one BLAS thread, one
+    worker): every agreement check passes, each tolerance derived from the case where it must be."""
+    done = subprocess.run([sys.executable, "-m", "harness", "validate", f"studies/{name}.toml", "--quick", "--strict",
+                           "--workers", "1", "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT, timeout=3600,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1"))
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    payload = json.loads((tmp_path / "validation.json").read_text())
+    assert payload["agreement"] and all(c["pass"] for c in payload["agreement"])
+
+
 def _validate(study: str, out: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     done = subprocess.run([sys.executable, "-m", "harness", "validate", f"studies/{study}.toml", "--out", str(out)],
@@ -159,3 +171,31 @@ def test_readme_flapwise_frequencies(plant):
     for value, stated in zip(lam, FLAPWISE_LAMBDA[plant]):
         digits = len(f"{stated}".split(".")[1])
         assert round(value, digits) == stated, (plant, lam)
+
+
+def test_readme_placement_ranks(tmp_path):
+    """README "Placement": `python -m harness place` on the paper's beam, the ranks and figures its
+    table quotes (to the digits it prints)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run([sys.executable, "-m", "harness", "place", "--out", str(tmp_path)], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=1800)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    payload = json.loads((tmp_path / "placement.json").read_text())
+    rows = payload["rows"]
+    assert payload["evaluated"] == 169 and payload["admissible"] == 144
+    status = [r["status"].split(":")[0] for r in rows]
+    assert status.count("uncontrollable") == 13 and status.count("unobservable") == 12
+    assert all(r["abscissa"] < 0 for r in rows if r["status"] == "designed")
+    by_rank = {r["rank"]: r for r in rows if r.get("rank")}
+    expected = {1: (13, 8, 0.01048, -14.89, 38.6), 2: (13, 5, 0.01048, -14.89, 36.2), 3: (13, 11, 0.01048, -14.88, 40.7),
+                4: (13, 4, 0.01048, -14.88, 27.4), 5: (13, 3, 0.01048, -14.88, 26.8), 17: (3, 13, 0.00725, -8.61, 58.3)}
+    for rank, (actuator, sensor, added, abscissa, margin) in expected.items():
+        r = by_rank[rank]
+        assert (r["actuator_nodes"], r["sensor_nodes"]) == ([actuator], [sensor]), rank
+        assert round(r["min_added_damping"], 5) == added and round(r["abscissa"], 2) == abscissa
+        assert round(r["margins"]["gain_margin_db"], 1) == margin
+    assert payload["reference"]["rank"] == 17
+    best_sensor = min((r for r in rows if r["actuator_nodes"] == [3] and r.get("rank")), key=lambda r: r["rank"])
+    assert best_sensor["sensor_nodes"] == [6] and best_sensor["rank"] == 13
+    undamped = [r["abscissa_undamped"] for r in rows if r["status"] == "designed"]
+    assert round(min(undamped), 6) == 7.9e-5 and round(max(undamped), 3) == 0.060

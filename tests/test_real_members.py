@@ -339,37 +339,3 @@ def test_spin_up_loads_carry_the_tip_body(sections):
     expected = fe.M @ stretch
     expected[fe.u_dofs[-1]] += beam.tip_mass * beam.tip_offset  # the body's centre is d further out than the tip's u
     assert centrifugal[rows] == pytest.approx(expected[rows], rel=1e-12, abs=1e-12 * np.max(np.abs(centrifugal)))
-
-
-# Checks outside their tolerances (harness/validation/agreement.py), each with its
-# measured cause (README, "Real members"); anything else failing is a regression.
-KNOWN_OUTSIDE = {
-    "robot_link_payload": {
-        ("modal", "rotating zeta=0 spectral-abscissa relative difference"),  # -28 %: no axial mode at lambda 80.7
-        ("modal", "nonrotating zeta=0 spectral-abscissa relative difference"),  # -26 %
-        ("exudyn", "rotating zeta=0 spectral-abscissa relative difference"),  # -5.6 % integrated, +0.7 % physics
-        ("exudyn", "nonrotating zeta=0 spectral-abscissa relative difference"),  # -5.8 %
-        ("exudyn", "zeta_1 relative difference"),  # -1.5e-5: the payload's Coriolis coupling
-    },
-    "tapered_blade": set(),  # all pass
-}
-
-
-@pytest.mark.long
-@pytest.mark.parametrize("name", list(KNOWN_OUTSIDE))
-def test_example_study_validates(tmp_path, name):
-    """`validate STUDY --quick` on all four plants as users run it (about 10 min each on 2 busy cores):
-    every agreement check passes but the known, explained ones."""
-    import json
-    import subprocess
-    import sys
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    done = subprocess.run([sys.executable, "-m", "harness", "validate", f"studies/{name}.toml", "--quick", "--workers", "1",
-                           "--out", str(tmp_path)], capture_output=True, text=True, cwd=root, timeout=3600,
-                          env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"})
-    assert done.returncode == 0, done.stderr[-2000:]
-    payload = json.loads((tmp_path / "validation.json").read_text())
-    assert set(payload["plants"]) == {"fe", "modal", "exudyn", "mujoco"}
-    failed = {(c["plant"], c["check"]) for c in payload["agreement"] if not c["pass"]}
-    assert failed <= KNOWN_OUTSIDE[name], failed - KNOWN_OUTSIDE[name]

@@ -75,20 +75,54 @@ def test_integrator_damping_that_hides_growth_is_flagged(monkeypatch):
     assert not numerical_damping({("exudyn", "rotating", 0.0): default, ("fe", "rotating", 0.0): fe})["exudyn"]["numerically_damped"]
 
 
-def _result(abscissa: float) -> SimpleNamespace:
-    return SimpleNamespace(spectral_abscissa=abscissa, physics_abscissa=abscissa, tip=np.ones(10),
-                           residual_energy=np.ones(10), growth=SimpleNamespace(rate=np.nan), diverged=None,
-                           modal_state=np.ones((10, 4)), scenario=Scenario())
+def _result(abscissa: float, physics: float | None = None, residual_energy=None) -> SimpleNamespace:
+    energy = np.ones(10) if residual_energy is None else residual_energy
+    return SimpleNamespace(spectral_abscissa=abscissa, physics_abscissa=abscissa if physics is None else physics,
+                           tip=np.ones(energy.size), time=np.linspace(0.0, 0.1, energy.size), residual_energy=energy,
+                           growth=SimpleNamespace(rate=np.nan), diverged=None, modal_state=np.ones((energy.size, 4)),
+                           scenario=Scenario())
 
 
-@pytest.mark.parametrize("abscissa, failing", [(0.0036, set()), (-0.0036, {"sign", "relative"}), (0.0025, {"relative"})])
-def test_abscissa_checks_fail_on_another_sign_or_size(abscissa, failing):
+@pytest.mark.parametrize("abscissa, physics, failing", [
+    (0.0037, None, set()), (-0.0036, None, {"sign", "relative"}), (0.0025, None, {"relative"}),
+    (0.0033, None, {"relative"}),  # -15 %: past the chain's physics floor (6 %) ...
+    (0.0033, 0.0038, set()),  # ... unless its own integrator explains it (-13 % of FE's abscissa)
+])
+def test_abscissa_checks_fail_on_another_sign_or_size(abscissa, physics, failing):
     table = {"lambda": [1.0] * 6, "zeta": [0.02] * 6}
     modes = {"fe": {0.0: table, 0.02: table}, "mujoco": {0.0: table, 0.02: table}}
-    results = {("fe", "rotating", 0.0): _result(0.0039), ("mujoco", "rotating", 0.0): _result(abscissa)}
+    results = {("fe", "rotating", 0.0): _result(0.0039), ("mujoco", "rotating", 0.0): _result(abscissa, physics)}
     checks = [c for c in agreement(results, modes, {}) if "spectral-abscissa" in c.name]
     failed = {("sign" if "sign" in c.name else "relative") for c in checks if not c.passed}
     assert failed == failing
+
+
+@pytest.mark.parametrize("axial, passes", [(78.9, True), (80.66, False)])
+def test_damping_ratio_tolerance_follows_the_axial_mode_offset(axial, passes):
+    """robot_link_payload's numbers: FE's mode-1 ratio 2.9e-4 below its inextensible model's, the
+    first axial mode at lambda 80.66; a plant 1.46e-5 off passes only if its axial mode's offset explains it."""
+    fe = {"lambda": [1.58] * 6, "zeta": [0.02 * (1 - 2.9e-4)] * 6, "axial_lambda": [80.66],
+          "zeta_inextensible": [0.02] * 6}
+    plant = fe | {"zeta": [0.02 * (1 - 2.9e-4) * (1 - 1.46e-5)] * 6, "axial_lambda": [axial]}
+    checks = [c for c in agreement({}, {"fe": {0.02: fe}, "exudyn": {0.02: plant}}, {}) if c.name == "zeta_1 relative difference"]
+    assert len(checks) == 1 and checks[0].passed == passes
+    assert "axial-mode offset" in checks[0].reason
+
+
+def test_final_residual_energy_is_read_over_a_mode_1_period():
+    """Two plants whose residual energy swings with mode 1 (the quasi-static response to the control
+    force) at another phase: over the last mode-1 period their levels agree; the last 10 % reads
+    a factor of 1.5 between them."""
+    time = np.linspace(0.0, 0.1, 2001)
+    omega_1 = 2 * np.pi / 0.03
+    swing = [1 + 0.9 * np.sin(omega_1 * time + phase) for phase in (0.0, 2.0)]
+    fe, other = (_result(-1.0, residual_energy=e) for e in swing)
+    table = {"lambda": [omega_1 / Scenario().design_beam().frequency_scale] * 6, "zeta": [0.02] * 6}
+    results = {("fe", "rotating", 0.02): fe, ("exudyn", "rotating", 0.02): other}
+    (check,) = [c for c in agreement(results, {"fe": {0.02: table}, "exudyn": {0.02: table}}, {}) if "residual-energy" in c.name]
+    assert abs(check.value) < 0.01  # the window's one extra sample
+    tail = slice(-200, None)
+    assert abs(np.log2(swing[1][tail].mean() / swing[0][tail].mean())) > 0.5
 
 
 def test_saturated_runs_are_marked_not_linear():

@@ -11,7 +11,9 @@ plant's own differences from FE explain for this start and duration (``case_tole
 start's mode-1 amplitude (each plant solves its own static start, so a plant statically stiffer
 by 3e-4 starts 3e-4 lower, whatever the dynamics), mode 1's frequency offset, and for the
 geometrically exact plants the amplitude's square (the linear FE plant departs from them as
-(w/L)^2). Each such check carries its reason with its numbers."""
+(w/L)^2). A plant's damping ratios get what its axial mode's offset from FE's explains
+(``coriolis_tolerance``), its undamped abscissa what its own integrator shifts it by
+(``integrator_tolerance``). Each such check carries its reason with its numbers."""
 
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ TOLERANCES = {
               "abscissa_damped": 1e-4, "gain_margin": 0.2},
     "exudyn": {"lambda": 3e-3, "zeta": 1e-5, "tip_rms": 2e-3, "residual_energy": 0.1, "abscissa_undamped": 0.03,
                "abscissa_damped": 0.01, "gain_margin": 0.05},
-    "mujoco": {"lambda": 6e-3, "zeta": 2e-3, "tip_rms": 0.01, "residual_energy": 0.6, "abscissa_undamped": 0.2,
+    "mujoco": {"lambda": 6e-3, "zeta": 2e-3, "tip_rms": 0.01, "residual_energy": 0.6, "abscissa_undamped": 0.06,
                "abscissa_damped": 0.03, "gain_margin": 1.5},
 }
 CASE_MARGIN = 3.0  # over the first-order estimate of a case's response difference
@@ -59,11 +61,13 @@ REASONS = {
                "8e-6, exudyn 6e-4, mujoco 4e-3)",
     "residual_energy": "modes 5-6 end as the quasi-static response to the control force, a small quantity read "
                        "through the projection on the design modes: the chain's rigid segments project worst (measured "
-                       "|log2| modal 0.018, exudyn 0.042, mujoco 0.41 at 2 %, 0.05 undamped)",
+                       "|log2| modal 0.007, exudyn 0.037, mujoco 0.41 at 2 %, 0.045 undamped, over the last mode-1 "
+                       "period of a 0.5 s run)",
     "abscissa_undamped": "at zeta = 0 the abscissa is mode 6's growth (+0.004 1/s), which moves with mode 6's "
-                         "frequency and the integrator's period error (measured: modal +0.4 %, exudyn +-0.6 %, mujoco "
-                         "-11.8 %, of which -10 % is Euler's step); the issue's bound, 25 %, flags a plant as "
-                         "numerically damped",
+                         "frequency, or mode 7's where a tip body makes it grow fastest (measured as continuous "
+                         "physics: modal +0.4 %, exudyn +0.4 %, mujoco -1.1 % on the paper's case, -2.3 % with "
+                         "robot_link_payload's payload); each run's own integrator shift (exudyn -1 % to -6 %, mujoco's "
+                         "Euler step -10 %) is added to the floor, and past 25 % it flags the plant as numerically damped",
     "abscissa_damped": "mode 1 sets it, through its frequency and the controller's damping of it (measured: modal "
                        "1.5e-5, exudyn 5e-3, mujoco 1.4e-2)",
     "gain_margin": "the upward margin sits at a phase crossover between modes 1 and 2 (90 Hz; rotating, nonrotating) or modes 3 and 4 "
@@ -123,6 +127,33 @@ def case_tolerance(plant: str, mine, ref, frequency: float, omega_1: float, floo
 
 
 
+def coriolis_tolerance(mine: dict, ref: dict, k: int, floor: float) -> tuple[float, str | None]:
+    """Mode k's damping-ratio tolerance for a plant with axial modes, from its mode tables: the
+    Coriolis coupling with the first axial mode moves the FE ratio by s_k = |zeta_k / zeta_k,inext - 1|
+    (FE's own inextensible model), and as 1 / (omega_a^2 - omega_k^2), so a plant whose axial mode
+    sits delta_a off moves it by 2 delta_a omega_a^2 / |omega_a^2 - omega_k^2| of s_k. A tip body
+    pulls the axial mode down into the bending band, where s_k and that factor grow."""
+    if not (mine.get("axial_lambda") and ref.get("axial_lambda") and ref.get("zeta_inextensible")):
+        return floor, None
+    axial, lam = ref["axial_lambda"][0], ref["lambda"][k]
+    offset = abs(mine["axial_lambda"][0] / axial - 1)
+    shift = abs(ref["zeta"][k] / ref["zeta_inextensible"][k] - 1)
+    factor = 2 * axial**2 / abs(axial**2 - lam**2)
+    derived = CASE_MARGIN * factor * offset * shift
+    return max(floor, derived), (f"max(floor {floor:g}, {CASE_MARGIN:g} x {factor:.3g} x axial-mode offset {offset:.2e} "
+                                 f"x Coriolis shift of FE's ratio {shift:.2e})")
+
+
+def integrator_tolerance(mine, ref, floor: float) -> tuple[float, str | None]:
+    """The undamped loop's abscissa tolerance: the floor (the plants' physics) plus what this run's
+    integrator shifts its own abscissa by (its linearisation as integrated minus its continuous
+    physics), relative to FE's abscissa; numerical_damping() flags a plant whose shift passes its bound."""
+    shift = abs(mine.spectral_abscissa - mine.physics_abscissa) / abs(ref.spectral_abscissa)
+    if not math.isfinite(shift) or shift == 0:
+        return floor, None
+    return floor + shift, f"floor {floor:g} + the integrator's own shift of the abscissa {shift:.2e} of FE's"
+
+
 def checked_plants(plants) -> list[str]:
     """The plants agreement() checks against the reference when these run (none without it)."""
     return [p for p in TOLERANCES if p in plants] if REFERENCE in plants else []
@@ -142,7 +173,8 @@ def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
         for k, (lam, lam_ref) in enumerate(zip(mine["lambda"][:MODES], ref["lambda"][:MODES])):
             checks.append(Check(plant, f"lambda_{k + 1} relative error", lam / lam_ref - 1, tol["lambda"]))
         for k, (zeta, zeta_ref) in enumerate(zip(mine["zeta"][:MODES], ref["zeta"][:MODES]) if damped > 0 else ()):
-            checks.append(Check(plant, f"zeta_{k + 1} relative difference", zeta / zeta_ref - 1, tol["zeta"]))
+            bound, reason = coriolis_tolerance(mine, ref, k, tol["zeta"])
+            checks.append(Check(plant, f"zeta_{k + 1} relative difference", zeta / zeta_ref - 1, bound, reason=reason))
         for damping in sorted({d for (_, _, d) in results}):
             for scheme in DESIGNED_SCHEMES:
                 key, ref_key = (plant, scheme, damping), (REFERENCE, scheme, damping)
@@ -152,11 +184,11 @@ def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
                 sigma, sigma_ref = mine.spectral_abscissa, ref.spectral_abscissa
                 omega_1 = reference[damped]["lambda"][0] * ref.scenario.design_beam().frequency_scale
                 tip_tolerance = case_tolerance(plant, mine, ref, frequency, omega_1, tol["tip_rms"])
-                abscissa = ((tol["abscissa_undamped"], None) if damping == 0 else
+                abscissa = (integrator_tolerance(mine, ref, tol["abscissa_undamped"]) if damping == 0 else
                             case_tolerance("linear", mine, ref, frequency, omega_1, tol["abscissa_damped"]))
                 rows = [("tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, *tip_tolerance),
                         ("log2 final residual-energy ratio",
-                         float(np.log2(_tail(mine.residual_energy) / _tail(ref.residual_energy))),
+                         float(np.log2(_final_level(mine, omega_1) / _final_level(ref, omega_1))),
                          *case_tolerance(plant, mine, ref, frequency, omega_1, tol["residual_energy"], energy=True)),
                         ("spectral-abscissa sign differs (1: yes)", float(np.sign(sigma) != np.sign(sigma_ref)), 0.0, None),
                         ("spectral-abscissa relative difference", sigma / sigma_ref - 1, *abscissa)]
@@ -198,6 +230,11 @@ def _rms(result) -> float:
     return float(np.sqrt(np.mean(result.tip**2)))
 
 
-def _tail(values: np.ndarray) -> float:
-    """Mean over the last 10 % of the run (the last sample alone sits on an oscillation)."""
-    return float(np.mean(values[-max(1, len(values) // 10):]))
+def _final_level(result, omega_1: float) -> float:
+    """The residual energy's final level: its mean over the last mode-1 period, or the last half of
+    a shorter run. Once the residual modes' own decay is over they hold the quasi-static response to
+    the control force, which swings with mode 1: a shorter window reads a phase of that swing, and
+    a plant's small phase or projection difference then moves the ratio by a factor of two."""
+    time, energy = result.time, result.residual_energy
+    window = min(2 * math.pi / omega_1, (time[-1] - time[0]) / 2)
+    return float(np.mean(energy[time >= time[-1] - window]))
