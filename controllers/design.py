@@ -18,7 +18,7 @@ almost no damping, so the default input weight is DEFAULT_INPUT_WEIGHT (see ther
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy import linalg
@@ -275,7 +275,7 @@ def design_controller(
     check_nyquist(model.omega[:controlled], control_period)
     check_locations(model, controlled, layout)
     return design_on_model(scheme, model, controlled, control_period=control_period, design_damping=design_damping,
-                           paper_setup=is_paper_setup(beam, layout, elements, design_omega), **gains)
+                           off_paper=paper_setup_differences(beam, layout, elements, design_omega), **gains)
 
 
 def design_on_model(
@@ -292,13 +292,14 @@ def design_on_model(
     sensor_noise: float | None = None,
     design_damping: float = 0.0,
     lqr_method: str = "scipy",
-    paper_setup: bool = False,
+    off_paper: tuple[str, ...] | None = None,
     published_anywhere: bool = False,
 ) -> Design:
     """The gains of ``scheme`` on a design model already made (and its layout checked): what
     design_controller does after building the model, so that many layouts can share one model
     (placement: the modes do not depend on the layout, only B and C do). The published gains are
-    refused off the paper's setup unless ``published_anywhere``: Table 2 was computed for it alone."""
+    refused off the paper's setup unless ``published_anywhere``: Table 2 was computed for it alone.
+    ``off_paper``: how the setup differs from the paper's (paper_setup_differences; None: not known)."""
     weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
     _check_gains(scheme, observer, weight)
     _check_observer_options(observer, observer_abscissa, process_noise, sensor_noise)
@@ -316,10 +317,12 @@ def design_on_model(
         notes.append(
             f"plant modes above Nyquist ({np.pi / control_period / (2 * np.pi):.0f} Hz) alias in the sampled loop"
         )
+    paper_setup = off_paper == ()
     if scheme == "published" and not (paper_setup or published_anywhere):
+        differs = "; ".join(off_paper) if off_paper else f"eta = {design_omega / fe.beam.frequency_scale:.4g}"
         raise InputError(
             f"the published gains (Table 2) belong to the paper's beam, layout and {DESIGN_ELEMENTS}-element design mesh at "
-            f"eta = {DEFAULT_ETA:g}, not to this one (eta = {design_omega / fe.beam.frequency_scale:.4g}); choose another "
+            f"eta = {DEFAULT_ETA:g}, not to this one ({differs}); choose another "
             f"scheme, or set published_anywhere = true in the study's [design] table to apply them as printed")
     if scheme == "published":
         K, L = _published_gains(A.shape[0], B.shape[1], C.shape[0])
@@ -405,10 +408,29 @@ def _check_observer_options(observer: str, abscissa: float | None, process_noise
                          f"{'drop it' if len(ignored) == 1 else 'drop them'} or choose the other observer")
 
 
-def is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:
-    """The configuration Table 2 was computed for: default beam, layout, 12 elements, eta = 3."""
+def paper_setup_differences(beam: Beam, layout: Layout, elements: int, omega: float) -> tuple[str, ...]:
+    """How a setup differs from the one Table 2 was computed for (default beam, layout, 12
+    elements, eta = 3), one phrase per difference; empty: the paper's setup."""
+    differences = [f"{f.name} = {getattr(beam, f.name)!r}" for f in fields(Beam)
+                   if getattr(beam, f.name) != getattr(DEFAULT_BEAM, f.name)]
+    def fractions(layout: Layout) -> tuple:
+        return tuple(round(x / layout.length, 12) for x in layout.actuator_x), tuple(round(x / layout.length, 12) for x in layout.sensor_x)
+
+    if fractions(layout) != fractions(DEFAULT_LAYOUT):
+        (actuators, sensors) = fractions(layout)
+        differences.append(f"actuators at x/L = {', '.join(f'{x:.4g}' for x in actuators)}, "
+                           f"sensors at x/L = {', '.join(f'{x:.4g}' for x in sensors)}")
+    if elements != DESIGN_ELEMENTS:
+        differences.append(f"{elements} design elements")
     eta = omega / beam.frequency_scale
-    return beam == DEFAULT_BEAM and layout == DEFAULT_LAYOUT and elements == DESIGN_ELEMENTS and abs(eta - DEFAULT_ETA) < 1e-6
+    if abs(eta - DEFAULT_ETA) >= 1e-6:
+        differences.append(f"eta = {eta:.4g}")
+    return tuple(differences)
+
+
+def is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:
+    """The configuration Table 2 was computed for."""
+    return not paper_setup_differences(beam, layout, elements, omega)
 
 
 def _observer_gain(

@@ -228,6 +228,7 @@ def test_run_command_json(tmp_path):
         (["modes", "--elements", "0"], "--elements"),
         (["run", str(ROOT / "studies/blade_flapwise.toml"), "--scheme", "published", "--duration", "0.01"],
          "the published gains (Table 2) belong to the paper's beam"),
+        (["run", "--scheme", "published", "--tip-mass", "0.5", "--duration", "0.001"], "not to this one (tip_mass = 0.5)"),
         (["run", "--scheme", "published", "--eta", "4", "--duration", "0.001"], "not to this one (eta = 4)"),
     ],
 )
