@@ -150,5 +150,20 @@ def test_residual_claim_in_numbers() -> None:
     assert _sampled(_with_mode_damping(model, 0.9 * zeta6), controller) > 0 > _sampled(_with_mode_damping(model, 1.1 * zeta6), controller)
 
 
+def test_residual_claim_text_follows_the_beam() -> None:
+    """The claim's prose states what the numbers say: on the paper's beam mode 6 alone grows, 7.5
+    times faster sampled; on the long spin-up beam two poles grow (18 and 27 Hz) and the sampling
+    does not speed them up, which the text says instead of the paper's sentence."""
+    from harness.paper.residual import claim_lines, residual_claim
+    from harness.study.schema import load_study
+
+    paper = " ".join(claim_lines(residual_claim()))
+    assert "is the only unstable pole" in paper and "7.5 times the continuous rate" in paper and "T^0.9" in paper
+    claim = residual_claim(load_study(Path(__file__).parents[1] / "studies" / "long_beam_spin_up.toml").scenario())
+    long = " ".join(claim_lines(claim))
+    assert [round(f) for f in claim["unstable_hz"]] == [18, 27] and "unstable poles are at 18, 27 Hz" in long
+    assert "the sampling does not add to the growth here" in long and "no power law" in long and "nan" not in long
+
+
 def test_paper_bad_duration(capsys: pytest.CaptureFixture) -> None:
     assert main(["paper", "--duration", "-1"]) == 2

@@ -43,6 +43,12 @@ def _sampled(model, controller: DigitalController) -> float:
     return sampled_abscissa(linalg.eigvals(discrete_closed_loop(model, controller)), controller.control_period)
 
 
+def _unstable_hz(model, controller: DigitalController) -> list[float]:
+    """Frequencies [Hz] of the sampled loop's growing poles (one of each pair)."""
+    s = np.log(linalg.eigvals(discrete_closed_loop(model, controller)).astype(complex)) / controller.control_period
+    return sorted(float(abs(x.imag) / (2 * np.pi)) for x in s if x.real > 0 and x.imag >= 0)
+
+
 def _stabilising(abscissa) -> float:
     """Smallest mode-6 damping ratio with abscissa(zeta) <= 0 (the abscissa falls with it)."""
     if abscissa(0.0) <= 0:
@@ -76,6 +82,7 @@ def residual_claim(scenario=None) -> dict:
             "mode6_phase_per_period_rad": omega_6 * period,
             "stabilising_zeta6": _stabilising(lambda z, c=controller: _sampled(_with_mode_damping(model, z), c)),
         }
+    unstable = _unstable_hz(model, DigitalController(design, control_period=default_period))
     continuous = _continuous(model, design)
     excess = np.array([sampled[p]["abscissa"] - continuous for p in periods])
     exponent = float(np.polyfit(np.log(periods), np.log(excess), 1)[0]) if np.all(excess > 0) else float("nan")
@@ -83,6 +90,7 @@ def residual_claim(scenario=None) -> dict:
         "scheme": SCHEME,
         "plant": "modal, 6 modes, undamped",
         "mode6_hz": omega_6 / (2 * np.pi),
+        "unstable_hz": unstable,  # the sampled loop's growing poles at the study's period
         "continuous_abscissa": continuous,
         "continuous_stabilising_zeta6": _stabilising(lambda z: _continuous(_with_mode_damping(model, z), design)),
         "sampled": [{"control_period": p, "rate_hz": 1 / p} | v for p, v in sampled.items()],
@@ -95,24 +103,42 @@ def residual_claim(scenario=None) -> dict:
 
 def claim_lines(claim: dict) -> list[str]:
     """The claim as markdown (the validate report and the paper summary)."""
+    def zeta(value: float) -> str:
+        return f"{value:.2e}" if np.isfinite(value) else f"none below {ZETA6_SEARCHED:g}"
+
     rows = [f"| {1 / r['control_period'] / 1e3:g} kHz | {r['abscissa']:+.3e} | {r['mode6_phase_per_period_rad']:.3f} | "
-            f"{r['stabilising_zeta6']:.2e} |" for r in claim["sampled"]]
+            f"{zeta(r['stabilising_zeta6'])} |" for r in claim["sampled"]]
     default = 1 / claim["control_period"] / 1e3
+    table = ["| control rate | mode-6 growth [1/s] | omega_6 T [rad] | stabilising zeta_6 |", "|---:|---:|---:|---:|", *rows, ""]
+    if claim["continuous_abscissa"] <= 0 or claim["sampled_default"] <= 0:  # the claim is the paper's beam's, not every beam's
+        return ["## The residual-mode claim, with numbers", "",
+                f"Scheme 1 on the study's undamped plant ({claim['plant']}): the paper's claim does not hold on this "
+                f"beam. The continuous design loop's spectral abscissa is {claim['continuous_abscissa']:+.2e} 1/s, the "
+                f"{default:g} kHz sampled loop's {claim['sampled_default']:+.2e} 1/s (mode 6 at {claim['mode6_hz']:.0f} Hz).",
+                "", *table]
+    scaling = (f"The excess over the continuous rate scales as T^{claim['excess_growth_exponent']:.2f} with the control "
+               "period T. " if np.isfinite(claim["excess_growth_exponent"]) else
+               "The sampled loop does not grow faster than the continuous one at every period, so the excess has no "
+               "power law in T here. ")
+    only = (f"mode 6 ({claim['mode6_hz']:.0f} Hz) is the only unstable pole" if len(claim["unstable_hz"]) == 1 else
+            f"mode 6 is at {claim['mode6_hz']:.0f} Hz; the sampled loop's unstable poles are at "
+            f"{', '.join(f'{f:.0f}' for f in claim['unstable_hz'])} Hz")
+    stabilising = (f"The smallest damping ratio of mode 6 alone that makes the {default:g} kHz loop stable is "
+                   f"{claim['stabilising_zeta6']:.2e} ({zeta(claim['continuous_stabilising_zeta6'])} for the continuous "
+                   "loop): far below the paper's 2 %, so any material damping removes the instability, and an "
+                   "integrator's numerical damping can too." if np.isfinite(claim["stabilising_zeta6"]) else
+                   f"No damping ratio of mode 6 alone below {ZETA6_SEARCHED:g} makes the {default:g} kHz loop stable: "
+                   "another pole grows too.")
+    ratio = claim["sampled_default"] / claim["continuous_abscissa"]
+    lag = ("the sampled loop's phase lag at mode 6 dominates the growth" if ratio > 1 else
+           "the sampling does not add to the growth here")
     return [
         "## The residual-mode claim, with numbers",
         "",
-        f"Scheme 1 on the study's undamped plant ({claim['plant']}): mode 6 ({claim['mode6_hz']:.0f} Hz) is the only "
-        f"unstable pole. In the continuous design loop it grows at {claim['continuous_abscissa']:+.2e} 1/s; sampled "
-        f"at {default:g} kHz it grows at {claim['sampled_default']:+.2e} 1/s, "
-        f"{claim['sampled_default'] / claim['continuous_abscissa']:.1f} times faster: the sampled loop's phase lag at "
-        "mode 6 dominates the growth. The excess over the continuous rate scales as "
-        f"T^{claim['excess_growth_exponent']:.2f} with the control period T. The smallest damping ratio of mode 6 "
-        f"alone that makes the {default:g} kHz loop stable is {claim['stabilising_zeta6']:.2e} "
-        f"({claim['continuous_stabilising_zeta6']:.2e} for the continuous loop): far below the paper's 2 %, so any "
-        "material damping removes the instability, and an integrator's numerical damping can too.",
+        f"Scheme 1 on the study's undamped plant ({claim['plant']}): {only}. In the continuous design loop the "
+        f"abscissa is {claim['continuous_abscissa']:+.2e} 1/s; sampled at {default:g} kHz it is "
+        f"{claim['sampled_default']:+.2e} 1/s, {ratio:.2g} times the continuous rate: {lag}. "
+        f"{scaling}{stabilising}",
         "",
-        "| control rate | mode-6 growth [1/s] | omega_6 T [rad] | stabilising zeta_6 |",
-        "|---:|---:|---:|---:|",
-        *rows,
-        "",
+        *table,
     ]
