@@ -7,8 +7,8 @@ import time
 from timing import best_of
 
 from harness.campbell.compute import campbell
-from harness.closed_loop.scenario import Scenario
-from harness.study.schema import Study
+from harness.model.scenario import Scenario
+from harness.model.study import Study
 from plants.registry import make_plant
 
 ETAS = [float(e) for e in range(13)]

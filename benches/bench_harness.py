@@ -15,7 +15,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from harness.closed_loop.runner import run_closed_loop
-from harness.closed_loop.scenario import Scenario
+from harness.model.scenario import Scenario
 from plants.protocol import TipLoad
 from plants.registry import PlantUnavailable, make_plant
 

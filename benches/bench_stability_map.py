@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from harness.sweep.execute import Dataset, dask_client, machine_cores, run_sweep  # noqa: E402
+from harness.parallel import machine_cores  # noqa: E402
+from harness.sweep.execute import Dataset, dask_client, run_sweep  # noqa: E402
 from harness.sweep.spec import Section, SweepSpec, load_sweep  # noqa: E402
 
 GOAL_S = 10.0

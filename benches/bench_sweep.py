@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from harness.closed_loop.runner import run_closed_loop  # noqa: E402
-from harness.closed_loop.scenario import Scenario  # noqa: E402
+from harness.model.scenario import Scenario  # noqa: E402
 from harness.sweep.execute import Dataset, dask_client, machine_cores, run_sweep, simulate_point  # noqa: E402
 from harness.sweep.linear import stability_rows  # noqa: E402
 from harness.sweep.spec import Point, SweepSpec, Section  # noqa: E402
