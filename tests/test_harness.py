@@ -291,3 +291,23 @@ def test_default_layout_follows_the_beam_in_fractions_of_its_length():
     with pytest.raises(InputError, match="published gains"):
         design_controller("published", Beam(length=0.6))
     assert design_controller("published", Beam(length=0.6), published_anywhere=True).scheme == "published"
+
+
+def test_designs_in_threads_leave_the_warning_filters_as_they_were():
+    """A multi-threaded Dask worker designs in several threads at once: each design swaps the
+    process-wide warning state (catch_warnings), so they take turns and the filters come back whole."""
+    import threading
+    import warnings
+
+    from harness.closed_loop import runner
+
+    before = list(warnings.filters)
+    runner._design.cache_clear()
+    threads = [threading.Thread(target=runner.design_for, args=(Scenario(eta=2.0 + 0.1 * k),)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert warnings.filters == before
+    assert runner._DESIGNING.acquire(blocking=False)  # and nothing left holding it
+    runner._DESIGNING.release()

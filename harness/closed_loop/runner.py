@@ -8,6 +8,7 @@ from __future__ import annotations
 import collections
 import functools
 import math
+import threading
 import time
 import warnings
 from dataclasses import dataclass
@@ -125,11 +126,16 @@ def _mode1_period(beam: Beam, omega: float) -> float:
     return 2 * math.pi / (lam * beam.frequency_scale)
 
 
+# warnings.catch_warnings swaps process-wide state: two threads of a Dask worker designing at once
+# would restore each other's filters out of order, so designs are made one thread at a time
+_DESIGNING = threading.Lock()
+
+
 @functools.lru_cache(maxsize=64)
 def _design(scheme: str, beam: Beam, spin: Spin, period: float, layout: Layout, options: tuple,
             points: int | None = None) -> Design | Schedule:
     try:
-        with warnings.catch_warnings(record=True) as said:  # a failed design's warnings only repeat its error
+        with _DESIGNING, warnings.catch_warnings(record=True) as said:  # a failed design's warnings only repeat its error
             warnings.simplefilter("always")
             if scheme == SCHEDULED:
                 design = schedule(beam, spin, layout=layout, control_period=period, **dict(options),
