@@ -47,7 +47,7 @@ def _static(path: Path, entity: str, component: str):
 
 def test_values_read_back(runs, written):
     """What the viewer draws is the run's arrays at the recorded rates, in the titles' units."""
-    layout = rec.Layout.of(runs)
+    layout = rec.RecordingPlan.of(runs)
     fe = {r.scenario.scheme: r for r in runs if r.scenario.plant == "fe"}
     for r in runs:
         scheme, plant = r.scenario.scheme, r.scenario.plant

@@ -70,7 +70,7 @@ def observer_entity(scheme: str, mode: int, plant: str) -> str:
 
 
 @dataclasses.dataclass(frozen=True)
-class Layout:
+class RecordingPlan:
     """What one recording holds and the display scales shared by all of its panels."""
 
     schemes: tuple[str, ...]
@@ -96,7 +96,7 @@ class Layout:
         return json.dumps(dataclasses.asdict(self))
 
     @classmethod
-    def from_json(cls, text: str) -> Layout:
+    def from_json(cls, text: str) -> RecordingPlan:
         """The layout as written (lists back to tuples), to rebuild the recording's blueprint."""
         def tuples(value):
             return tuple(tuples(v) for v in value) if isinstance(value, list) else value
@@ -104,7 +104,7 @@ class Layout:
         return cls(**{k: tuples(v) for k, v in json.loads(text).items()})
 
     @classmethod
-    def of(cls, results: list[RunResult]) -> Layout:
+    def of(cls, results: list[RunResult]) -> RecordingPlan:
         schemes = tuple(dict.fromkeys(r.scenario.scheme for r in results))
         plants = tuple(dict.fromkeys(r.scenario.plant for r in results))
         reference = REFERENCE if REFERENCE in plants else plants[0]
@@ -225,7 +225,7 @@ def _modes_text(modes: tuple[int, ...]) -> str:
     return f"mode {modes[0]}" if len(modes) == 1 else f"modes {modes[0]}-{modes[-1]}"
 
 
-def growth_text(layout: Layout, scheme: str) -> str:
+def growth_text(layout: RecordingPlan, scheme: str) -> str:
     """The reference loop's verdict and growth, read out beside the energies: a growth of +0.004 1/s
     is 0.02 dB in 0.5 s, which no energy panel shows."""
     sigma = dict(layout.growth).get(scheme)
@@ -236,7 +236,7 @@ def growth_text(layout: Layout, scheme: str) -> str:
     return f"; {layout.reference} UNSTABLE, sigma {sigma:+.3g} 1/s: +{20 * sigma * layout.duration / math.log(10):.2g} dB in this run"
 
 
-def scheme_tab(layout: Layout, scheme: str) -> rrb.Container:
+def scheme_tab(layout: RecordingPlan, scheme: str) -> rrb.Container:
     """Every plant of one scheme overlaid: tip, difference from FE, force, energies, observer error
     (schemes with a controller), beam. Every quantity has the same y range in every tab."""
     plants = layout.plants
@@ -275,7 +275,7 @@ def scheme_tab(layout: Layout, scheme: str) -> rrb.Container:
     return rrb.Vertical(*rows, row_shares=shares, name=scheme)
 
 
-def overview_tab(layout: Layout) -> rrb.Container:
+def overview_tab(layout: RecordingPlan) -> rrb.Container:
     """Every scheme's tip response on the reference plant (colour = scheme), beside the document
     (verdicts first), which gets half the width: its tables fit."""
     ref = layout.reference
@@ -296,7 +296,7 @@ def overview_tab(layout: Layout) -> rrb.Container:
         column_shares=[1, 1], name="overview")
 
 
-def blueprint(layout: Layout, active_tab: int = 0) -> rrb.Blueprint:
+def blueprint(layout: RecordingPlan, active_tab: int = 0) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Tabs(overview_tab(layout), *(scheme_tab(layout, s) for s in layout.schemes), active_tab=active_tab),
         rrb.TimePanel(timeline=TIMELINE, state="expanded"),
@@ -313,7 +313,7 @@ def write_recording(path: Path, results: list[RunResult], *, title: str | None =
     document (``title``, the ``verdicts``: validation.json run rows with their margins, the
     ``agreement`` rows of this recording) and provenance, and close it."""
     path = Path(path)
-    layout = Layout.of(results)
+    layout = RecordingPlan.of(results)
     _check_room(path, ROOM_FACTOR * sum(getattr(r, name).nbytes for r in results for name in RUN_ARRAYS) + ROOM_FIXED)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or path.stem)
     with replaced_atomically(path) as temporary:  # a stopped or failed write leaves the earlier recording whole
@@ -352,7 +352,7 @@ def _check_room(path: Path, needed: int) -> None:
                                     f"{needed / 1e6:.2f} MB", str(path))
 
 
-def line_width(layout: Layout, plant: str) -> float:
+def line_width(layout: RecordingPlan, plant: str) -> float:
     """Wider the earlier the viewer draws the plant (in entity-path order): each plant shows round
     the ones drawn over it, so plants that agree stay visible and an absent one is missed."""
     order = sorted(layout.plants)
@@ -370,7 +370,7 @@ def block_means(values: np.ndarray, size: int) -> np.ndarray:
     return np.add.reduceat(values, edges, axis=0) / np.diff(np.append(edges, len(values))).reshape(-1, *[1] * (values.ndim - 1))
 
 
-def _log_run(rec: rr.RecordingStream, layout: Layout, result: RunResult, reference: RunResult | None) -> None:
+def _log_run(rec: rr.RecordingStream, layout: RecordingPlan, result: RunResult, reference: RunResult | None) -> None:
     scheme, plant = result.scenario.scheme, result.scenario.plant
     colour = [plant_colour(plant)[1]]
     width = line_width(layout, plant)
@@ -411,7 +411,7 @@ def _log_run(rec: rr.RecordingStream, layout: Layout, result: RunResult, referen
                      columns=rr.LineStrips2D.columns(strips=strips))
 
 
-def _log_beam_frame(rec: rr.RecordingStream, layout: Layout, scheme: str, results: list[RunResult]) -> None:
+def _log_beam_frame(rec: rr.RecordingStream, layout: RecordingPlan, scheme: str, results: list[RunResult]) -> None:
     """In the scheme's beam view: the undeformed beam (faint, thin), the range of the reference
     plant's deflection over the run (so any instant, the last one the viewer opens at included,
     shows where the beam went), hub, actuator and sensor marks, and a key of the plant colours."""
@@ -447,7 +447,7 @@ def observer_error_energy(result: RunResult) -> np.ndarray:
 # ---- the document panel -----------------------------------------------------------------------
 
 
-def document(results: list[RunResult], layout: Layout, *, title: str, agreement: list[dict] | None,
+def document(results: list[RunResult], layout: RecordingPlan, *, title: str, agreement: list[dict] | None,
              verdicts: list[dict] | None = None) -> str:
     """Markdown, the answer first: the verdicts with their margins (``verdicts``: validation.json run
     rows) and the agreement count, failures and rows; then what was run (plants, scenario, beam,
@@ -499,7 +499,7 @@ def document(results: list[RunResult], layout: Layout, *, title: str, agreement:
               f"- Spin: Omega = {spin.omega:.4g} rad/s ({spin.omega * 30 / math.pi:.4g} rpm, eta = "
               f"{spin.omega / beam.frequency_scale:.4g})"
               + ("." if spin.constant else f", spun up from rest over {spin.ramp_time:g} s."),
-              f"- Layout: {sensors.design_elements}-element design mesh; actuator at node(s) {list(sensors.actuator_nodes)} "
+              f"- RecordingPlan: {sensors.design_elements}-element design mesh; actuator at node(s) {list(sensors.actuator_nodes)} "
               f"(x = {', '.join(f'{x:.4g}' for x in sensors.actuator_x)} m), sensor at node(s) {list(sensors.sensor_nodes)} "
               f"(x = {', '.join(f'{x:.4g}' for x in sensors.sensor_x)} m), rotating frame.",
               f"- Material damping ratio {', '.join(varying['damping'])} (each plant's law in the table above); "
@@ -551,15 +551,15 @@ def _plant_description(plant: str) -> str:
 # ---- reading back -----------------------------------------------------------------------------
 
 
-def read_layout(path: Path) -> Layout:
-    """The Layout a recording was written with (its blueprint is ``blueprint(layout)``)."""
+def read_plan(path: Path) -> RecordingPlan:
+    """The RecordingPlan a recording was written with (its blueprint is ``blueprint(layout)``)."""
     from rerun.chunk import RrdReader
 
     for chunk in RrdReader(str(path)).stream():
         if chunk.entity_path.endswith(f"/{LAYOUT_PROPERTY}"):
             batch = chunk.to_record_batch()
             column = next(n for n in batch.schema.names if n.endswith("layout"))
-            return Layout.from_json(batch.column(column).to_pylist()[-1][0])
+            return RecordingPlan.from_json(batch.column(column).to_pylist()[-1][0])
     raise KeyError(f"{path} holds no {LAYOUT_PROPERTY} property (not written by write_recording)")
 
 

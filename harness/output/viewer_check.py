@@ -591,11 +591,11 @@ def _blueprint_sender(path: Path, grpc: int):
     viewer over the server's gRPC proxy."""
     import rerun as rr
 
-    from harness.output.recording import APPLICATION_ID, blueprint, read_layout
+    from harness.output.recording import APPLICATION_ID, blueprint, read_plan
 
     from rerun.chunk import RrdReader
 
-    layout = read_layout(path)
+    layout = read_plan(path)
     # the recording's own id, so the viewer keeps showing its data under the new blueprint
     recording_id = RrdReader(str(path)).recordings()[0].recording_id
     stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)

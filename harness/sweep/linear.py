@@ -42,7 +42,7 @@ def _controller(scheme: str, eta: float, period: float, delay: int, setup: str) 
     return DigitalController(design_for(Scenario(scheme=scheme, eta=eta, control_period=period, setup=setup)), period, delay)
 
 
-def controller_for(s: Scenario) -> DigitalController:
+def sweep_controller(s: Scenario) -> DigitalController:
     """The scenario's digital controller (its matrices are read here, it is never stepped), once per design."""
     return _controller(s.scheme, s.eta, s.control_period, s.delay_samples, s.setup)
 
@@ -112,8 +112,8 @@ def loop_matrix(point: Point) -> np.ndarray:
     if s.delay:  # the plant's unmodelled delay through the exact modified hold
         from harness.closed_loop.delayed import delayed_hold, delayed_loop
 
-        return delayed_loop(delayed_hold(A, B, s.control_period, s.delay), C, controller_for(s), s.actuator_gain, s.sensor_gain)
-    return discrete_closed_loop(loop, controller_for(s))
+        return delayed_loop(delayed_hold(A, B, s.control_period, s.delay), C, sweep_controller(s), s.actuator_gain, s.sensor_gain)
+    return discrete_closed_loop(loop, sweep_controller(s))
 
 
 def abscissae(matrices: list[np.ndarray], methods: list[str], periods: list[float]) -> np.ndarray:

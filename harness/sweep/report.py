@@ -29,13 +29,13 @@ def section_rows(rows: list[dict], section: Section) -> list[dict]:
 
 
 @dataclass(frozen=True)
-class Layout:
+class PlotAxes:
     x: str | None
     y: str | None
     facets: tuple[str, ...]
 
 
-def plot_layout(section: Section, rows: list[dict]) -> Layout:
+def plot_axes(section: Section, rows: list[dict]) -> PlotAxes:
     """Grids: x is eta when it varies, else the first many-valued number, y the next, and axes
     with few values become facets. Monte Carlo: x, y are the first two sampled numbers and the
     grid axes are the facets. Further axes are projected out."""
@@ -52,7 +52,7 @@ def plot_layout(section: Section, rows: list[dict]) -> Layout:
         facets = tuple(a for a in section.varying if counts[a] <= FEW and a not in numeric[:2])
     x = numeric[0] if numeric else None
     y = numeric[1] if len(numeric) > 1 else None
-    return Layout(x, y, facets)
+    return PlotAxes(x, y, facets)
 
 
 def groups(rows: list[dict], axes: tuple[str, ...]) -> dict[tuple, list[dict]]:
@@ -87,7 +87,7 @@ def plot_stability(rows: list[dict], section: Section, path: Path) -> Path | Non
     from matplotlib.colors import TwoSlopeNorm
 
     rows = [r for r in rows if r["stable"] is not None]
-    lay = plot_layout(section, rows)
+    lay = plot_axes(section, rows)
     if not rows or lay.x is None:
         return None
     panels, titles, lines = _panels(rows, lay)
@@ -131,10 +131,10 @@ def plot_tip_rms(rows: list[dict], section: Section, path: Path) -> Path | None:
     damping), a line per scheme; x marks a point that is not stable."""
 
     rows = [r for r in rows if r["tip_rms_reduction_db"] is not None]
-    lay = plot_layout(section, rows)
+    lay = plot_axes(section, rows)
     if not rows or lay.x is None:
         return None
-    panels, titles, lines = _panels(rows, Layout(lay.x, None, lay.facets))
+    panels, titles, lines = _panels(rows, PlotAxes(lay.x, None, lay.facets))
     fig, axes = _figure(len(panels), 3)
     for ax, (values, rs) in zip(axes, panels, strict=True):
         _draw_lines(ax, rs, lay.x, lambda r: r["tip_rms_reduction_db"], lines, not section.sampled)
@@ -147,7 +147,7 @@ def plot_tip_rms(rows: list[dict], section: Section, path: Path) -> Path | None:
     return path
 
 
-def _panels(rows: list[dict], lay: Layout) -> tuple[list, tuple[str, ...], tuple[str, ...]]:
+def _panels(rows: list[dict], lay: PlotAxes) -> tuple[list, tuple[str, ...], tuple[str, ...]]:
     """(panels as (values, rows), the axes naming a panel, the axes drawn as lines in it): with
     one plot axis the schemes share a panel."""
     lines = ("scheme",) if lay.y is None and "scheme" in lay.facets else ()
