@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from harness.output.artifacts import commit_outputs, output_dir, write_json
-    from harness.sweep.execute import Dataset, dask_client, pending_points, run_sweep
+    from harness.sweep.execute import Dataset, dask_client, pending_points, rerun_worst, run_sweep
     from plants.beam import InputError
     from harness.sweep.report import (boundaries, plot_stability, plot_tip_rms, record_worst, section_rows,
                                       write_summary)
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         figures.append(plot_stability(rs, section, out / f"stability_{section.name}.png"))
         if section.name == "simulate":
             figures.append(plot_tip_rms(rs, section, out / "tip_rms.png"))
-            recordings = record_worst(rs, section.recordings, out / "recordings")
+            recordings = record_worst(rerun_worst(rs, section.recordings), out / "recordings")
         found[section.name] = boundaries(rs, section)
     figures = [f for f in figures if f is not None]
     summary = write_summary(out / "summary.md", spec, rows, outcome, figures, recordings)

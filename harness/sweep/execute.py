@@ -31,7 +31,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from harness.closed_loop.runner import TimeLimitReached, design_for
+from harness.closed_loop.runner import RunResult, TimeLimitReached, design_for, run_closed_loop
+from harness.model.scenario import Scenario
 from harness.parallel import machine_cores
 from harness.sweep.linear import stability_rows
 from harness.sweep.spec import FIELD_TYPES, Point, SweepSpec
@@ -349,3 +350,18 @@ def _model_order(point: Point) -> tuple:
     """Stability points: one eta's designs, then one FE model's modes, shared by consecutive points."""
     s = point.scenario
     return (s.plant, s.eta, s.ei_factor, s.rho_a_factor, s.spin_error, s.damping, s.scheme, point.plant_modes or 0)
+
+
+def worst_points(rows: list[dict], count: int) -> list[dict]:
+    """Simulated points that ran (stable or not, diverged included): not stable first, then the
+    least tip-RMS reduction."""
+    ran = [r for r in rows if r["method"] == "simulate" and r["tip_rms_first"] is not None and not r["timed_out"]]
+    ran.sort(key=lambda r: (bool(r["stable"]),
+                            -math.inf if r["tip_rms_reduction_db"] is None else r["tip_rms_reduction_db"]))
+    return ran[:count]
+
+
+def rerun_worst(rows: list[dict], count: int) -> list[tuple[dict, RunResult]]:
+    """The worst points rerun here, each (row, RunResult), to be recorded (a sweep keeps no runs)."""
+    names = set(FIELD_TYPES)
+    return [(row, run_closed_loop(Scenario(**{k: v for k, v in row.items() if k in names}))) for row in worst_points(rows, count)]

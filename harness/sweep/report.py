@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.schemes import SCHEME_TABLE
+from harness.closed_loop.runner import RunResult
 from harness.model.scenario import SCHEMES, Scenario
 from harness.output.artifacts import save_figure, write_text
 from harness.output.provenance import provenance_lines
@@ -275,28 +276,16 @@ def group_table(rows: list[dict], section: Section) -> list[str]:
     return lines
 
 
-def worst_points(rows: list[dict], count: int) -> list[dict]:
-    """Simulated points that ran (stable or not, diverged included): not stable first, then the
-    least tip-RMS reduction."""
-    ran = [r for r in rows if r["method"] == "simulate" and r["tip_rms_first"] is not None and not r["timed_out"]]
-    ran.sort(key=lambda r: (bool(r["stable"]),
-                            -math.inf if r["tip_rms_reduction_db"] is None else r["tip_rms_reduction_db"]))
-    return ran[:count]
-
-
-def record_worst(rows: list[dict], count: int, folder: Path) -> list[Path]:
-    """Rerun the worst points locally and write one .rrd each (a sweep never records every point)."""
-    from harness.closed_loop.runner import run_closed_loop
+def record_worst(worst: list[tuple[dict, RunResult]], folder: Path) -> list[Path]:
+    """One .rrd per rerun worst point (harness.sweep.execute.rerun_worst: its row and RunResult)."""
     from harness.output.recording import write_recording
 
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("worst*.rrd"):
         old.unlink()
-    names = set(FIELD_TYPES)
     paths = []
-    for i, row in enumerate(worst_points(rows, count), 1):
-        scenario = Scenario(**{k: v for k, v in row.items() if k in names})
-        result = run_closed_loop(scenario)
+    for i, (row, result) in enumerate(worst, 1):
+        scenario = result.scenario
         name = f"worst{i}_{scenario.plant}_{scenario.scheme}_eta{scenario.eta:g}_{row['key'][:8]}.rrd"
         reduction = row["tip_rms_reduction_db"]
         paths.append(write_recording(folder / name, [result], title=f"Sweep worst point {i}: {'stable' if row['stable'] else 'NOT stable'}"
