@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.schemes import SCHEME_TABLE
+from harness.closed_loop.runner import RunResult
 from harness.model.scenario import SCHEMES, Scenario
 from harness.output.artifacts import save_figure, write_text
 from harness.output.provenance import provenance_lines
@@ -29,13 +30,13 @@ def section_rows(rows: list[dict], section: Section) -> list[dict]:
 
 
 @dataclass(frozen=True)
-class Layout:
+class PlotAxes:
     x: str | None
     y: str | None
     facets: tuple[str, ...]
 
 
-def plot_layout(section: Section, rows: list[dict]) -> Layout:
+def plot_axes(section: Section, rows: list[dict]) -> PlotAxes:
     """Grids: x is eta when it varies, else the first many-valued number, y the next, and axes
     with few values become facets. Monte Carlo: x, y are the first two sampled numbers and the
     grid axes are the facets. Further axes are projected out."""
@@ -52,7 +53,7 @@ def plot_layout(section: Section, rows: list[dict]) -> Layout:
         facets = tuple(a for a in section.varying if counts[a] <= FEW and a not in numeric[:2])
     x = numeric[0] if numeric else None
     y = numeric[1] if len(numeric) > 1 else None
-    return Layout(x, y, facets)
+    return PlotAxes(x, y, facets)
 
 
 def groups(rows: list[dict], axes: tuple[str, ...]) -> dict[tuple, list[dict]]:
@@ -87,7 +88,7 @@ def plot_stability(rows: list[dict], section: Section, path: Path) -> Path | Non
     from matplotlib.colors import TwoSlopeNorm
 
     rows = [r for r in rows if r["stable"] is not None]
-    lay = plot_layout(section, rows)
+    lay = plot_axes(section, rows)
     if not rows or lay.x is None:
         return None
     panels, titles, lines = _panels(rows, lay)
@@ -131,10 +132,10 @@ def plot_tip_rms(rows: list[dict], section: Section, path: Path) -> Path | None:
     damping), a line per scheme; x marks a point that is not stable."""
 
     rows = [r for r in rows if r["tip_rms_reduction_db"] is not None]
-    lay = plot_layout(section, rows)
+    lay = plot_axes(section, rows)
     if not rows or lay.x is None:
         return None
-    panels, titles, lines = _panels(rows, Layout(lay.x, None, lay.facets))
+    panels, titles, lines = _panels(rows, PlotAxes(lay.x, None, lay.facets))
     fig, axes = _figure(len(panels), 3)
     for ax, (values, rs) in zip(axes, panels, strict=True):
         _draw_lines(ax, rs, lay.x, lambda r: r["tip_rms_reduction_db"], lines, not section.sampled)
@@ -147,7 +148,7 @@ def plot_tip_rms(rows: list[dict], section: Section, path: Path) -> Path | None:
     return path
 
 
-def _panels(rows: list[dict], lay: Layout) -> tuple[list, tuple[str, ...], tuple[str, ...]]:
+def _panels(rows: list[dict], lay: PlotAxes) -> tuple[list, tuple[str, ...], tuple[str, ...]]:
     """(panels as (values, rows), the axes naming a panel, the axes drawn as lines in it): with
     one plot axis the schemes share a panel."""
     lines = ("scheme",) if lay.y is None and "scheme" in lay.facets else ()
@@ -275,28 +276,16 @@ def group_table(rows: list[dict], section: Section) -> list[str]:
     return lines
 
 
-def worst_points(rows: list[dict], count: int) -> list[dict]:
-    """Simulated points that ran (stable or not, diverged included): not stable first, then the
-    least tip-RMS reduction."""
-    ran = [r for r in rows if r["method"] == "simulate" and r["tip_rms_first"] is not None and not r["timed_out"]]
-    ran.sort(key=lambda r: (bool(r["stable"]),
-                            -math.inf if r["tip_rms_reduction_db"] is None else r["tip_rms_reduction_db"]))
-    return ran[:count]
-
-
-def record_worst(rows: list[dict], count: int, folder: Path) -> list[Path]:
-    """Rerun the worst points locally and write one .rrd each (a sweep never records every point)."""
-    from harness.closed_loop.runner import run_closed_loop
+def record_worst(worst: list[tuple[dict, RunResult]], folder: Path) -> list[Path]:
+    """One .rrd per rerun worst point (harness.sweep.execute.rerun_worst: its row and RunResult)."""
     from harness.output.recording import write_recording
 
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("worst*.rrd"):
         old.unlink()
-    names = set(FIELD_TYPES)
     paths = []
-    for i, row in enumerate(worst_points(rows, count), 1):
-        scenario = Scenario(**{k: v for k, v in row.items() if k in names})
-        result = run_closed_loop(scenario)
+    for i, (row, result) in enumerate(worst, 1):
+        scenario = result.scenario
         name = f"worst{i}_{scenario.plant}_{scenario.scheme}_eta{scenario.eta:g}_{row['key'][:8]}.rrd"
         reduction = row["tip_rms_reduction_db"]
         paths.append(write_recording(folder / name, [result], title=f"Sweep worst point {i}: {'stable' if row['stable'] else 'NOT stable'}"
