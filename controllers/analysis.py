@@ -18,13 +18,10 @@ from typing import Protocol
 import numpy as np
 from scipy import linalg
 
-from controllers.design import Design, design_controller, match_poles, modal_poles
+from controllers.design import Design, match_poles, modal_poles
 from controllers.runtime import DigitalController
-from controllers.schemes import GAIN_SCHEMES
-from plants.beam import DESIGN_ELEMENTS, Beam, InputError, Spin
 from plants.linear import zoh
 from plants.modal import ModalModel
-from plants.protocol import DEFAULT_CONTROL_PERIOD, PlantSpec
 
 STABILITY_MARGIN = 1e-8  # 1/s: a loop is stable with abscissa below it (log|z|/T is exact to ~1e-11 here)
 
@@ -148,51 +145,3 @@ def pairs(values: np.ndarray) -> list[list[float]]:
     values = np.asarray(values, complex)
     order = np.lexsort((values.real, np.abs(values.imag)))
     return [[float(v.real), float(v.imag)] for v in values[order]]
-
-
-def gains_report(
-    scheme: str,
-    *,
-    beam: Beam,
-    spin: Spin,
-    damping: float,
-    elements: int = DESIGN_ELEMENTS,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    **design_options,
-) -> dict:
-    """Design ``scheme`` and close the loop around the 6-mode plant with modal damping ``damping``."""
-    from plants.fe_plant import ModalPlant
-
-    if scheme not in GAIN_SCHEMES:
-        raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {scheme!r}")
-    if not (np.isfinite(damping) and 0 <= damping < 1):
-        raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {damping!r}")
-    design = design_controller(
-        scheme, beam=beam, spin=spin, elements=elements, control_period=control_period, **design_options
-    )
-    plant = ModalPlant(
-        PlantSpec(beam=beam, spin=spin, control_period=control_period, damping_ratio=damping), elements=elements
-    )
-    poles = continuous_poles(plant.model, design)
-    sampled = equivalent_s(
-        discrete_poles(plant.model, DigitalController(design, control_period=control_period)), control_period
-    )
-    scale = beam.frequency_scale
-    return {
-        "scheme": scheme,
-        "eta": spin.omega / scale,
-        "damping": damping,
-        "input_weight": design.input_weight,
-        "observer_gain": design.observer_gain.ravel().tolist(),
-        "controller_gain": design.controller_gain.ravel().tolist(),
-        "observer_poles": pairs(design.observer_poles),
-        "regulator_poles": pairs(design.regulator_poles),
-        "added_damping": design.added_damping.tolist(),
-        "closed_loop_poles": pairs(poles),
-        "max_real_closed_loop": max_real(poles),
-        "residual_poles": pairs(residual_poles(plant.model, design.controlled, poles)),
-        "control_period": control_period,
-        "max_real_sampled_loop": max_real(sampled),
-        "residual_poles_sampled": pairs(residual_poles(plant.model, design.controlled, sampled)),
-        "notes": design.notes,
-    }

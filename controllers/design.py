@@ -85,7 +85,9 @@ class Design:
     regulator_poles: np.ndarray  # eig(A_s - B_s G_c)
     added_damping: np.ndarray  # per controlled mode: zeta of A_s - B_s G_c minus zeta of A_s
     input_weight: float | None  # U (None for the published and off schemes)
-    notes: list[str] = field(default_factory=list)
+    # how it was made, as plain values (harness.output.designs.design_notes says it in words): the model's
+    # damping, the control period, the paper's setup or not, and the LQR's and observer's options
+    settings: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for value in vars(self).values():  # read-only: designs are cached and shared by every run
@@ -304,21 +306,11 @@ def design_on_model(
     weight = DEFAULT_INPUT_WEIGHT if input_weight is None else input_weight
     _check_gains(scheme, observer, weight)
     _check_observer_options(observer, observer_abscissa, process_noise, sensor_noise)
-    fe, plant_modes, elements, design_omega = model.fe, model.modes, model.fe.elements, model.fe.omega
+    fe, design_omega = model.fe, model.fe.omega
     part = model.partition(controlled)
     A, B, C = part.A_s, part.B_s, part.C_s
-    notes = [
-        (
-            f"design model: {plant_modes} modes of the {elements}-element beam at Omega = {design_omega:.4g} rad/s "
-            f"(eta = {design_omega / fe.beam.frequency_scale:.4g}), modal damping {design_damping:g}; "
-            f"controlled modes 1..{controlled}"
-        ),
-    ]
-    if np.pi / control_period <= model.omega[-1]:
-        notes.append(
-            f"plant modes above Nyquist ({np.pi / control_period / (2 * np.pi):.0f} Hz) alias in the sampled loop"
-        )
     paper_setup = off_paper == ()
+    settings = {"design_damping": design_damping, "control_period": control_period, "paper_setup": paper_setup}
     if scheme == "published" and not (paper_setup or published_anywhere):
         differs = "; ".join(off_paper) if off_paper else f"eta = {design_omega / fe.beam.frequency_scale:.4g}"
         raise InputError(
@@ -328,32 +320,24 @@ def design_on_model(
     if scheme == "published":
         K, L = _published_gains(A.shape[0], B.shape[1], C.shape[0])
         weight_used = None
-        notes.append(
-            "gains: Table 2 scheme 1 as printed (mass-normalised modes signed positive near the root, SI units)"
-        )
-        if not paper_setup:
-            notes.append("Table 2 belongs to the default beam, layout and mesh at eta = 3; used here as printed")
     elif scheme == "off":
         K, L = np.zeros((B.shape[1], A.shape[0])), np.zeros((A.shape[0], C.shape[0]))
         weight_used = None
-        notes.append("no control: zero gains")
     else:
         K, _ = lqr_gain(A, B, state_weight(model, controlled, weighting), np.eye(B.shape[1]) * weight, lqr_method)
         abscissa = DEFAULT_OBSERVER_ABSCISSA if observer_abscissa is None else observer_abscissa
-        L, observer_note = _observer_gain(A, C, observer, abscissa, process_noise, sensor_noise)
+        if observer == "placement":
+            L = placement_gain(A, C, shifted_poles(A, abscissa))
+            settings["observer_abscissa"] = abscissa
+        else:
+            W = DEFAULT_PROCESS_NOISE if process_noise is None else process_noise
+            V = DEFAULT_SENSOR_NOISE if sensor_noise is None else sensor_noise
+            L = kalman_gain(A, C, W, V)
+            settings |= {"process_noise": W, "sensor_noise": V}
         weight_used = float(weight)
-        chosen = (
-            " (the default: scheme 1 then damps mode 1 at least as much as Table 2)" if input_weight is None else ""
-        )
-        energy = "M_modal" if weighting == "kinetic" else "Lambda"
-        notes += [
-            f"LQR ({lqr_method}): E = 1/2 diag(I, {energy}) ({weighting} energy), U = {weight:g}{chosen}",
-            observer_note,
-        ]
+        settings |= {"lqr_method": lqr_method, "weighting": weighting, "observer": observer,
+                     "input_weight_default": input_weight is None}
     damping_added = added_damping(A, B, K)
-    notes.append("added damping ratio per controlled mode: " + ", ".join(f"{z:.4g}" for z in damping_added))
-    if weight_used is not None and damping_added[0] < 1e-3:
-        notes.append("weak design: mode 1 gains less than 0.001 of damping ratio (the literal U = 1/2 in SI does this)")
     return Design(
         scheme=scheme,
         model=model,
@@ -367,7 +351,7 @@ def design_on_model(
         regulator_poles=linalg.eigvals(A - B @ K),
         added_damping=damping_added,
         input_weight=weight_used,
-        notes=notes,
+        settings=settings,
     )
 
 
@@ -432,24 +416,6 @@ def paper_setup_differences(beam: Beam, layout: Layout, elements: int, omega: fl
 def is_paper_setup(beam: Beam, layout: Layout, elements: int, omega: float) -> bool:
     """The configuration Table 2 was computed for."""
     return not paper_setup_differences(beam, layout, elements, omega)
-
-
-def _observer_gain(
-    A: np.ndarray,
-    C: np.ndarray,
-    observer: str,
-    abscissa: float,
-    process_noise: float | None,
-    sensor_noise: float | None,
-) -> tuple[np.ndarray, str]:
-    if observer == "placement":
-        L = placement_gain(A, C, shifted_poles(A, abscissa))
-        return L, f"observer (eq. 34): pole placement, each open-loop pole shifted {-abscissa:g} 1/s left"
-    W = DEFAULT_PROCESS_NOISE if process_noise is None else process_noise
-    V = DEFAULT_SENSOR_NOISE if sensor_noise is None else sensor_noise
-    return kalman_gain(
-        A, C, W, V
-    ), f"observer (eq. 34): steady-state Kalman filter, modal-force noise {W:g}, sensor noise {V:g}"
 
 
 def _published_gains(states: int, actuators: int, sensors: int) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,7 @@ from controllers.design import (
     state_weight,
 )
 from controllers.runtime import DigitalController
+from harness.output.designs import design_notes
 from plants.beam import InputError, Layout
 from plants.fe_plant import ModalPlant
 from plants.protocol import PlantSpec, TipLoad
@@ -49,7 +50,7 @@ def test_interface() -> None:
     d = design()
     assert d.controller_gain.shape == (1, 8) and d.observer_gain.shape == (8, 1)
     assert d.model.modes == 6 and d.controlled == 4 and d.input_weight == DEFAULT_INPUT_WEIGHT
-    assert any("U = 0.0001" in note for note in d.notes)
+    assert any("U = 0.0001" in note for note in design_notes(d))
 
 
 @pytest.mark.parametrize("scheme", ["rotating", "nonrotating"])
@@ -64,7 +65,7 @@ def test_observer_poles_where_specified(scheme: str) -> None:
 def test_kalman_observer_is_stable_and_stated() -> None:
     d = design(observer="kalman")
     assert np.all(d.observer_poles.real < -10.0)
-    assert any("Kalman" in note for note in d.notes)
+    assert any("Kalman" in note for note in design_notes(d))
 
 
 @pytest.mark.parametrize("weighting", ["kinetic", "total"])
@@ -112,7 +113,7 @@ def test_default_weight_does_real_work_and_literal_weight_is_weak() -> None:
     assert design().added_damping[0] >= published[0]
     literal = design(input_weight=PAPER_INPUT_WEIGHT)
     assert literal.added_damping[0] < 1e-3
-    assert any("weak design" in note for note in literal.notes)
+    assert any("weak design" in note for note in design_notes(literal))
 
 
 def test_off_scheme_is_silent() -> None:

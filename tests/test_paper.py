@@ -12,7 +12,7 @@ import pytest
 from controllers.analysis import spillover_shift
 from controllers.design import PAPER_INPUT_WEIGHT, design_controller
 from harness.cli import main
-from controllers.analysis import gains_report
+from harness.paper.gains import gains_report
 from plants.beam import DESIGN_ELEMENTS, Beam, spin_from
 from plants.fe_model import natural_frequencies
 from plants.fe_plant import ModalPlant

@@ -16,6 +16,7 @@ from controllers.schemes import GAIN_SCHEMES
 from harness.cli.options import add_beam_arguments, beam_from_args, check_elements, spin_from_args
 from harness.output.artifacts import json_text
 from plants.paper_data import PAPER_DAMPING, PAPER_MODES
+from plants.beam import InputError
 from plants.protocol import DEFAULT_CONTROL_PERIOD
 
 
@@ -37,15 +38,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def report_from_args(args: argparse.Namespace) -> dict:
-    from controllers.analysis import gains_report
+    from harness.paper.gains import gains_report
 
     beam = beam_from_args(args)
+    spin, elements = spin_from_args(beam, args), check_elements(args.elements)
+    if args.scheme not in GAIN_SCHEMES:
+        raise InputError(f"--scheme must be one of {', '.join(GAIN_SCHEMES)}, got {args.scheme!r}")
+    if not (np.isfinite(args.damping) and 0 <= args.damping < 1):
+        raise InputError(f"--damping must be a modal damping ratio in [0, 1), got {args.damping!r}")
     return gains_report(
         args.scheme,
         beam=beam,
-        spin=spin_from_args(beam, args),
+        spin=spin,
         damping=args.damping,
-        elements=check_elements(args.elements),
+        elements=elements,
         control_period=args.control_period,
         input_weight=args.input_weight,
         weighting=args.weighting,

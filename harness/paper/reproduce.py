@@ -112,7 +112,7 @@ POLE_CASES = {
 
 def pole_reports(period: float) -> dict:
     """gains_report of every case at 0 and 2% plant damping: {(label, damping): report}."""
-    from controllers.analysis import gains_report
+    from harness.paper.gains import gains_report
     from plants.beam import Beam, spin_from
 
     beam = Beam()
