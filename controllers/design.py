@@ -311,16 +311,17 @@ def design_on_model(
     A, B, C = part.A_s, part.B_s, part.C_s
     paper_setup = off_paper == ()
     settings = {"design_damping": design_damping, "control_period": control_period, "paper_setup": paper_setup}
-    if scheme == "published" and not (paper_setup or published_anywhere):
+    gains = SCHEME_TABLE[scheme].gains
+    if gains == "published" and not (paper_setup or published_anywhere):
         differs = "; ".join(off_paper) if off_paper else f"eta = {design_omega / fe.beam.frequency_scale:.4g}"
         raise InputError(
             f"the published gains (Table 2) belong to the paper's beam, layout and {DESIGN_ELEMENTS}-element design mesh at "
             f"eta = {DEFAULT_ETA:g}, not to this one ({differs}); choose another "
             f"scheme, or set published_anywhere = true in the study's [design] table to apply them as printed")
-    if scheme == "published":
+    if gains == "published":
         K, L = _published_gains(A.shape[0], B.shape[1], C.shape[0])
         weight_used = None
-    elif scheme == "off":
+    elif gains == "none":
         K, L = np.zeros((B.shape[1], A.shape[0])), np.zeros((A.shape[0], C.shape[0]))
         weight_used = None
     else:

@@ -12,7 +12,7 @@ from scipy.optimize import linear_sum_assignment
 
 from controllers.analysis import STABILITY_MARGIN, transition_closed_loop
 from controllers.scheduling import controller_for
-from controllers.schemes import SCHEDULED
+from controllers.schemes import SCHEDULED, SCHEME_TABLE
 from harness.campbell.spectrum import AXIAL, Spectrum, coordinates, from_eigen, mac, spectrum
 from harness.campbell.tracking import WEAK_MATCH, crossings, excitation_crossings, track
 from harness.closed_loop.runner import design_for
@@ -97,7 +97,7 @@ def campbell(study, plant: str, etas: list[float], *, count: int = DEFAULT_COUNT
                 raise InputError(f"--count must be at most {available} (the {plant} plant's oscillating bending "
                                  f"modes), got {count}")
             for scheme in schemes:
-                if scheme == "off":
+                if not SCHEME_TABLE[scheme].controlled:
                     closed[scheme].append((spectra[-1], spectra[-1].poles))
                     continue
                 controller = controller_at(scenario, scheme, top)

@@ -10,8 +10,6 @@ import numpy as np
 from harness.output.artifacts import replaced_atomically, save_figure
 from harness.output.colours import plant_colour, plant_rgb
 
-SCHEME_STYLES = {"rotating": "-", "nonrotating": "--", "scheduled": "-.", "published": ":", "off": "-"}
-
 
 def figure(path: Path, results: dict, scheme: str | None = None) -> Path:
     """Frequency (lambda) and damping-ratio panels against eta, every plant in its colour; bending

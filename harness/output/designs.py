@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.schemes import OFF
+from controllers.schemes import SCHEME_TABLE
 
 WEAK_DESIGN = 1e-3  # added damping ratio of mode 1 below which a designed scheme is called weak
 
@@ -21,11 +21,11 @@ def design_notes(design) -> list[str]:
     ]
     if np.pi / period <= model.omega[-1]:
         notes.append(f"plant modes above Nyquist ({np.pi / period / (2 * np.pi):.0f} Hz) alias in the sampled loop")
-    if design.scheme == "published":
+    if SCHEME_TABLE[design.scheme].gains == "published":
         notes.append("gains: Table 2 scheme 1 as printed (mass-normalised modes signed positive near the root, SI units)")
         if not settings["paper_setup"]:
             notes.append("Table 2 belongs to the default beam, layout and mesh at eta = 3; used here as printed")
-    elif design.scheme == OFF:
+    elif not SCHEME_TABLE[design.scheme].controlled:
         notes.append("no control: zero gains")
     else:
         chosen = " (the default: scheme 1 then damps mode 1 at least as much as Table 2)" if settings["input_weight_default"] else ""
