@@ -77,7 +77,7 @@ def spin_up_metrics(result) -> tuple[float, float, bool]:
     """(largest tip lag during the ramp [m], tip RMS after it [m], stable)."""
     ramp = result.scenario.spin_up
     during, after = result.time <= ramp, result.time > ramp
-    return float(np.max(np.abs(result.tip[during]))), float(np.sqrt(np.mean(result.tip[after] ** 2))), result.summary()["stable"]
+    return float(np.max(np.abs(result.tip[during]))), float(np.sqrt(np.mean(result.tip[after] ** 2))), result.summary().stable
 
 
 def compare(study: str, plant: str, **overrides) -> tuple[float, float, bool]:

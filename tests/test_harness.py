@@ -53,14 +53,14 @@ def test_designed_schemes_stable_with_damping_on_fe_plant(scheme):
     result = run_closed_loop(Scenario(scheme=scheme, damping=0.02, duration=0.05))
     assert result.spectral_abscissa < -1.0
     summary = result.summary()
-    assert summary["stable"] and not summary["diverged"]
+    assert summary.stable and not summary.diverged
 
 
 def test_control_reduces_tip_response():
     off = run_closed_loop(Scenario(scheme="off", duration=0.3)).summary()
     on = run_closed_loop(Scenario(scheme="rotating", duration=0.3)).summary()
-    assert on["tip_rms_last"] < 0.9 * off["tip_rms_last"]
-    assert on["peak_force"] > 0 and off["peak_force"] == 0
+    assert on.tip_rms_last < 0.9 * off.tip_rms_last
+    assert on.peak_force > 0 and off.peak_force == 0
 
 
 def test_projection_recovers_modal_plant_state():
@@ -125,7 +125,7 @@ def test_fused_loop_diverges_where_stepping_does():
     assert fused.diverged is not None and 1 < fused.steps < scenario.steps
     assert_same_run(fused, stepped, 1e-6)  # growing: round-off grows with it
     summary = fused.summary()
-    assert summary["diverged"] and not summary["stable"] and summary["diverged_at"] == pytest.approx((fused.steps + 1) * 5e-5)
+    assert summary.diverged and not summary.stable and summary.diverged_at == pytest.approx((fused.steps + 1) * 5e-5)
     assert np.abs(fused.tip).max() <= scenario.plant_spec().divergence_bound  # the kept rows are within the bound
 
 
@@ -155,7 +155,7 @@ def test_fused_loop_keeps_an_exact_prefix_on_ctrl_c_and_on_its_deadline():
             a, b = getattr(partial, name), getattr(full, name)[: partial.steps + 1]
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * np.abs(b).max(), err_msg=name)
     assert cut.interrupted and cut.diverged is None
-    assert late.summary()["diverged"] and "wall-time limit" in str(late.diverged)
+    assert late.summary().diverged and "wall-time limit" in str(late.diverged)
 
 
 def test_divergence_keeps_what_ran(tmp_path):
@@ -172,7 +172,7 @@ def test_divergence_keeps_what_ran(tmp_path):
     result = run_closed_loop(scenario, plant=Stepped(plant))
     assert result.diverged is not None and result.steps == 50  # every completed step is kept
     summary = result.summary()
-    assert summary["diverged"] and not summary["stable"] and summary["diverged_at"] == pytest.approx(50 * DEFAULT_CONTROL_PERIOD)
+    assert summary.diverged and not summary.stable and summary.diverged_at == pytest.approx(50 * DEFAULT_CONTROL_PERIOD)
     write_recording(tmp_path / "partial.rrd", [result])
     kept = len(result.tip[::stride(result, SIGNAL_RATE)])
     assert read_scalars(tmp_path / "partial.rrd", entity(TIP, "rotating", "fe"))[1].shape == (kept, 1)
@@ -190,7 +190,7 @@ def test_interrupted_run_keeps_what_ran():
 
     plant.step = interrupting_step
     result = run_closed_loop(scenario, plant=Stepped(plant))
-    assert result.interrupted and result.steps == 20 and not result.summary()["stable"]
+    assert result.interrupted and result.steps == 20 and not result.summary().stable
 
 
 def test_run_command_json(tmp_path):

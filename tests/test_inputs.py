@@ -191,9 +191,9 @@ def test_a_start_that_diverges_is_a_recorded_divergence(tmp_path: Path) -> None:
 
     result = run_closed_loop(scenario, plant=FailingStart())
     summary = result.summary()
-    assert summary["diverged"] and summary["diverged_at"] == 0.0 and not summary["stable"]
-    assert "static tip-load solve" in summary["error"]
-    assert json.loads(json_text(summary))["tip_rms_first"] is None
+    assert summary.diverged and summary.diverged_at == 0.0 and not summary.stable
+    assert "static tip-load solve" in summary.error
+    assert json.loads(json_text(summary.row()))["tip_rms_first"] is None
     assert not closed  # the caller's plant stays the caller's to close
 
 

@@ -41,7 +41,7 @@ def test_two_second_closed_loop_tracks_the_fe_plant(plant):
     print(f"{plant}: RMS tip difference against FE over 2 s = {difference:.4f}")
     assert difference < WAVEFORM_TOLERANCE[plant]
     for r in results.values():
-        assert r.summary()["tip_rms_last"] < 1e-3 * r.summary()["tip_rms_first"]
+        assert r.summary().tip_rms_last < 1e-3 * r.summary().tip_rms_first
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "studies").glob("*.toml")))

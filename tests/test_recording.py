@@ -155,7 +155,7 @@ def test_document_holds_scenario_agreement_and_provenance(written):
 
 def test_document_leads_with_the_verdicts(runs, tmp_path):
     """Given the validation's run rows, the document opens with the headlines and a verdict row per run."""
-    verdicts = [r.summary() | {"gain_margin_db": 58.3, "gain_margin_down_db": None, "phase_margin_deg": float("inf"),
+    verdicts = [r.summary().row() | {"gain_margin_db": 58.3, "gain_margin_down_db": None, "phase_margin_deg": float("inf"),
                                "phase_crossover_rad_s": 2 * np.pi * 90, "stability_margin": 0.94} for r in runs]
     path = rec.write_recording(tmp_path / "verdicts.rrd", runs, title="T", agreement=ROWS, verdicts=verdicts)
     text = _static(path, rec.DOCUMENT, "TextDocument:text")[0]

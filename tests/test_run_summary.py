@@ -30,14 +30,14 @@ def test_tip_rms_windows_hold_a_period_of_mode_1() -> None:
     lam = natural_frequencies(s.design_beam(), s.design_spin().omega, count=1)[0][0]
     period = 2 * math.pi / (lam * s.design_beam().frequency_scale)
     summary = result(duration=0.1).summary()
-    assert period <= summary["tip_rms_window_s"] < period + 2 * s.control_period
+    assert period <= summary.tip_rms_window_s < period + 2 * s.control_period
     tip = result(duration=0.1).tip
-    n = round(summary["tip_rms_window_s"] / s.control_period)
-    assert summary["tip_rms_first"] == pytest.approx(np.sqrt(np.mean(tip[:n] ** 2)), rel=1e-12)
+    n = round(summary.tip_rms_window_s / s.control_period)
+    assert summary.tip_rms_first == pytest.approx(np.sqrt(np.mean(tip[:n] ** 2)), rel=1e-12)
     short = result(duration=0.05).summary()
-    assert short["tip_rms_first"] is None and short["tip_rms_last"] is None
+    assert short.tip_rms_first is None and short.tip_rms_last is None
     # long runs keep the tenth; a spin-up's window is mode 1's period at rest (its lowest rate)
-    assert result(duration=0.5).summary()["tip_rms_window_s"] == pytest.approx(0.05, rel=1e-9)
+    assert result(duration=0.5).summary().tip_rms_window_s == pytest.approx(0.05, rel=1e-9)
     assert mode1_period(Scenario(spin_up=0.1)) > mode1_period(Scenario())
 
 
@@ -46,11 +46,11 @@ def test_spin_up_stability_is_not_the_final_spin_abscissa() -> None:
     whose vibration grows after the ramp stable. Constant spin: the abscissa is the verdict."""
     ramp = result(spin_up=0.05, duration=0.15)
     assert ramp.spectral_abscissa is not None and ramp.spectral_abscissa < 0
-    assert ramp.summary()["stable"]
+    assert ramp.summary().stable
     growing = replace(ramp, vibration_energy=np.exp(20 * ramp.time) * ramp.vibration_energy.max())
-    assert not growing.summary()["stable"]
+    assert not growing.summary().stable
     constant = result(duration=0.1)
-    assert replace(constant, vibration_energy=np.exp(20 * constant.time)).summary()["stable"]
+    assert replace(constant, vibration_energy=np.exp(20 * constant.time)).summary().stable
 
 
 def test_run_ending_inside_its_ramp_is_undecided(capsys, tmp_path) -> None:
@@ -59,8 +59,8 @@ def test_run_ending_inside_its_ramp_is_undecided(capsys, tmp_path) -> None:
     from harness.cli import main
 
     inside = result(spin_up=0.05, duration=0.02, scheme="off", initial="rest")
-    assert inside.summary()["stable"] is None
-    assert replace(inside, diverged=PlantDiverged("fe", 0.01, "test")).summary()["stable"] is False
+    assert inside.summary().stable is None
+    assert replace(inside, diverged=PlantDiverged("fe", 0.01, "test")).summary().stable is False
     assert main(["run", "--spin-up", "0.05", "--duration", "0.02", "--scheme", "off", "--initial", "rest",
                  "--out", str(tmp_path)]) == 0
     assert "stability UNDECIDED (the run ends inside its 0.05 s spin-up" in capsys.readouterr().out

@@ -120,5 +120,5 @@ def test_scheduled_spin_up_on_the_fe_plant_holds_the_vibration_down():
     study = load_study(ROOT / "studies" / "spin_up.toml")
     off, on = (run_closed_loop(study.scenario(scheme=s, spin_up=0.1, duration=0.35)) for s in ("off", "scheduled"))
     late = off.time > 0.25
-    assert on.summary()["stable"]
+    assert on.summary().stable
     assert np.sqrt(np.mean(on.tip[late] ** 2)) < 0.75 * np.sqrt(np.mean(off.tip[late] ** 2))

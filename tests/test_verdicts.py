@@ -49,9 +49,9 @@ def test_cross_check_catches_a_linearisation_that_hides_growth():
     scenario = Scenario(plant="modal", scheme="off", damping=0.02, duration=0.5)
     lying = run_closed_loop(scenario, plant=LyingPlant(scenario.plant_spec())).summary()
     honest = run_closed_loop(scenario).summary()
-    assert lying["stable"] and lying["spectral_abscissa"] < 0  # what the linearisation claims
-    assert lying["growth_rate"] == pytest.approx(20.0, rel=0.05)
-    assert lying["verdicts_disagree"] and not honest["verdicts_disagree"]
+    assert lying.stable and lying.spectral_abscissa < 0  # what the linearisation claims
+    assert lying.growth_rate == pytest.approx(20.0, rel=0.05)
+    assert lying.verdicts_disagree and not honest.verdicts_disagree
 
 
 def test_integrator_damping_that_hides_growth_is_flagged(monkeypatch):
@@ -66,12 +66,12 @@ def test_integrator_damping_that_hides_growth_is_flagged(monkeypatch):
         exudyn_plant._linear.cache_clear()
     fe = run_closed_loop(Scenario(plant="fe", damping=0.0, duration=0.002))
     summary = damped.summary()
-    assert summary["spectral_abscissa"] < 0 < summary["physics_abscissa"]
-    assert summary["stable"] and summary["integrator_decides"]
+    assert summary.spectral_abscissa < 0 < summary.physics_abscissa
+    assert summary.stable and summary.integrator_decides
     flags = numerical_damping({("exudyn", "rotating", 0.0): damped, ("fe", "rotating", 0.0): fe})
     assert flags["exudyn"]["numerically_damped"]
     default = run_closed_loop(Scenario(plant="exudyn", damping=0.0, duration=0.002))
-    assert not default.summary()["integrator_decides"]
+    assert not default.summary().integrator_decides
     assert not numerical_damping({("exudyn", "rotating", 0.0): default, ("fe", "rotating", 0.0): fe})["exudyn"]["numerically_damped"]
 
 
@@ -127,8 +127,8 @@ def test_final_residual_energy_is_read_over_a_mode_1_period():
 
 def test_saturated_runs_are_marked_not_linear():
     summary = run_closed_loop(Scenario(saturation=1.0, duration=0.005)).summary()
-    assert not summary["linear"] and np.isfinite(summary["spectral_abscissa"])
-    assert run_closed_loop(Scenario(duration=0.005)).summary()["linear"]
+    assert not summary.linear and np.isfinite(summary.spectral_abscissa)
+    assert run_closed_loop(Scenario(duration=0.005)).summary().linear
 
 
 def test_a_divergence_survives_the_trip_back_from_a_worker_process():

@@ -101,22 +101,23 @@ def run(args: argparse.Namespace) -> int:
     rrd = write_recording(out / f"{label}.rrd", [result],
                           title=f"Run: {scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}")
     save_arrays(out / f"{label}.npz", [result])
-    summary = result.summary() | {"rrd": str(rrd)}
-    write_json(out / f"{label}.json", summary)
+    summary = result.summary()
+    row = summary.row() | {"rrd": str(rrd)}
+    write_json(out / f"{label}.json", row)
     if args.json:
-        print(json_text(summary))
+        print(json_text(row))
     else:
-        diverged = f", diverged at t = {summary['diverged_at']:.4g} s" if summary["diverged"] else ""
+        diverged = f", diverged at t = {summary.diverged_at:.4g} s" if summary.diverged else ""
         print(f"{scenario.plant} plant, scheme {scenario.scheme}, damping {scenario.damping:g}: "
-              f"tip RMS {millimetres(summary['tip_rms_first'])} mm -> {millimetres(summary['tip_rms_last'])} mm, "
-              f"peak force {summary['peak_force']:.3g} N, {verdict(summary['stable'], scenario)}{diverged}; "
-              f"{summary['sim_s']:.3g} s simulated in {summary['wall_s']:.2f} s")
-        growth = ("not resolved by this run" if summary["growth_rate"] is None
-                  else f"{summary['growth_rate']:+.3g} +- {summary['growth_resolution']:.2g} 1/s")
-        print(f"spectral abscissa {summary['spectral_abscissa']:+.6g} 1/s as integrated, {summary['physics_abscissa']:+.6g} 1/s "
+              f"tip RMS {millimetres(summary.tip_rms_first)} mm -> {millimetres(summary.tip_rms_last)} mm, "
+              f"peak force {summary.peak_force:.3g} N, {verdict(summary.stable, scenario)}{diverged}; "
+              f"{summary.sim_s:.3g} s simulated in {summary.wall_s:.2f} s")
+        growth = ("not resolved by this run" if summary.growth_rate is None
+                  else f"{summary.growth_rate:+.3g} +- {summary.growth_resolution:.2g} 1/s")
+        print(f"spectral abscissa {summary.spectral_abscissa:+.6g} 1/s as integrated, {summary.physics_abscissa:+.6g} 1/s "
               f"physics; simulated residual-energy growth {growth}"
-              + ("; THE INTEGRATOR DECIDES THE VERDICT" if summary["integrator_decides"] else "")
-              + ("; the simulation DISAGREES with the linear verdict" if summary["verdicts_disagree"] else ""))
+              + ("; THE INTEGRATOR DECIDES THE VERDICT" if summary.integrator_decides else "")
+              + ("; the simulation DISAGREES with the linear verdict" if summary.verdicts_disagree else ""))
         print(f"recording: {rrd}  (open with: rerun {rrd})")
     if result.interrupted or stops.received():
         print(f"interrupted by {stops.name()}: the recording and summary hold what ran", file=sys.stderr)

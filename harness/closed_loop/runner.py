@@ -11,7 +11,7 @@ import math
 import threading
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -29,6 +29,46 @@ from plants.protocol import Linearisation, Plant, PlantDiverged, check_finite
 from plants.registry import make_plant
 
 ENERGY_GROWTH = 1.01  # tolerated growth of the mean vibration energy after a spin-up's ramp, first to last 10 %
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What is said of one run (run's JSON, validation.json's rows, every report): its fields are the
+    JSON keys, in this order."""
+
+    plant: str
+    scheme: str
+    damping: float
+    initial: str
+    eta: float
+    damping_model: str
+    stable: bool | None  # None: undecided (a spin-up that ends inside its ramp)
+    linear: bool
+    spectral_abscissa: float  # 1/s, of the sampled loop as integrated
+    physics_abscissa: float  # 1/s, of the continuous physics
+    integrator_decides: bool
+    growth_rate: float | None
+    growth_resolution: float | None
+    verdicts_disagree: bool
+    diverged: bool
+    interrupted: bool
+    diverged_at: float | None  # s
+    error: str | None
+    tip_rms_first: float | None  # m; None: shorter than two tip-RMS windows
+    tip_rms_last: float | None
+    tip_rms_window_s: float
+    peak_force: float  # N
+    residual_energy_last: float
+    controlled_energy_last: float
+    sim_s: float
+    wall_s: float
+    physics_step: float | None
+    control_period: float
+
+    def row(self, *names: str) -> dict:
+        """The summary as JSON takes it: every field, or the ``names`` given (an unknown one: KeyError)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return values if not names else {name: values[name] for name in names}
 
 
 @dataclass
@@ -62,7 +102,7 @@ class RunResult:
         period = mode1_period(self.scenario)
         return max(len(self.tip) // 10, math.ceil(period / self.scenario.control_period - 1e-9))
 
-    def summary(self) -> dict:
+    def summary(self) -> RunSummary:
         window = self.rms_window()
         if 2 * window <= len(self.tip):
             rms_first, rms_last = rms(self.tip[:window]), rms(self.tip[-window:])
@@ -81,36 +121,36 @@ class RunResult:
             else:
                 stable = stable and np.mean(energy[-tenth:]) <= ENERGY_GROWTH * np.mean(energy[:tenth])
         s = self.scenario
-        return {
-            "plant": s.plant,
-            "scheme": s.scheme,
-            "damping": s.damping,
-            "initial": s.initial,
-            "eta": s.eta,
-            "damping_model": s.damping_model,
-            "stable": None if stable is None else bool(stable),
-            "linear": s.saturation is None,  # saturated: the verdict holds only where the limit is inactive
-            "spectral_abscissa": self.spectral_abscissa,
-            "physics_abscissa": self.physics_abscissa,
-            "integrator_decides": bool((self.spectral_abscissa <= STABILITY_MARGIN) != (self.physics_abscissa <= STABILITY_MARGIN)),
-            "growth_rate": self.growth.rate if math.isfinite(self.growth.rate) else None,  # None: not resolved
-            "growth_resolution": self.growth.resolution if math.isfinite(self.growth.rate) else None,
-            "verdicts_disagree": bool(finished and self.growth.disagrees(self.spectral_abscissa)),
-            "diverged": self.diverged is not None,
-            "interrupted": self.interrupted,
-            "diverged_at": None if self.diverged is None else self.diverged.time,
-            "error": None if self.diverged is None else str(self.diverged),
-            "tip_rms_first": rms_first,
-            "tip_rms_last": rms_last,
-            "tip_rms_window_s": window * s.control_period,
-            "peak_force": float(np.max(np.abs(self.force))) if self.force.size else 0.0,
-            "residual_energy_last": float(self.residual_energy[-1]),
-            "controlled_energy_last": float(self.controlled_energy[-1]),
-            "sim_s": float(self.time[-1]),
-            "wall_s": self.wall_s,
-            "physics_step": self.physics_step,
-            "control_period": s.control_period,
-        }
+        return RunSummary(
+            plant=s.plant,
+            scheme=s.scheme,
+            damping=s.damping,
+            initial=s.initial,
+            eta=s.eta,
+            damping_model=s.damping_model,
+            stable=None if stable is None else bool(stable),
+            linear=s.saturation is None,  # saturated: the verdict holds only where the limit is inactive
+            spectral_abscissa=self.spectral_abscissa,
+            physics_abscissa=self.physics_abscissa,
+            integrator_decides=bool((self.spectral_abscissa <= STABILITY_MARGIN) != (self.physics_abscissa <= STABILITY_MARGIN)),
+            growth_rate=self.growth.rate if math.isfinite(self.growth.rate) else None,  # None: not resolved
+            growth_resolution=self.growth.resolution if math.isfinite(self.growth.rate) else None,
+            verdicts_disagree=bool(finished and self.growth.disagrees(self.spectral_abscissa)),
+            diverged=self.diverged is not None,
+            interrupted=self.interrupted,
+            diverged_at=None if self.diverged is None else self.diverged.time,
+            error=None if self.diverged is None else str(self.diverged),
+            tip_rms_first=rms_first,
+            tip_rms_last=rms_last,
+            tip_rms_window_s=window * s.control_period,
+            peak_force=float(np.max(np.abs(self.force))) if self.force.size else 0.0,
+            residual_energy_last=float(self.residual_energy[-1]),
+            controlled_energy_last=float(self.controlled_energy[-1]),
+            sim_s=float(self.time[-1]),
+            wall_s=self.wall_s,
+            physics_step=self.physics_step,
+            control_period=s.control_period,
+        )
 
 
 def rms(values: np.ndarray) -> float:

@@ -510,9 +510,9 @@ def document(results: list[RunResult], layout: RecordingPlan, *, title: str, agr
                   "|---|---|---|---:|---:|---:|---:|"]
         for r in results:
             summary = r.summary()
-            state = "diverged" if summary["diverged"] else "interrupted" if summary["interrupted"] else "yes" if summary["stable"] else "no"
-            lines.append(f"| {summary['plant']} | {summary['scheme']} | {state} | {millimetres(summary['tip_rms_first'])} | "
-                         f"{millimetres(summary['tip_rms_last'])} | {summary['peak_force']:.3g} | {summary['wall_s']:.3g} |")
+            state = "diverged" if summary.diverged else "interrupted" if summary.interrupted else "yes" if summary.stable else "no"
+            lines.append(f"| {summary.plant} | {summary.scheme} | {state} | {millimetres(summary.tip_rms_first)} | "
+                         f"{millimetres(summary.tip_rms_last)} | {summary.peak_force:.3g} | {summary.wall_s:.3g} |")
     lines += ["", *provenance_lines()]
     return "\n".join(lines) + "\n"
 

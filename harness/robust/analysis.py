@@ -96,9 +96,8 @@ def replay_task(scenario: Scenario, scheme: str, names: tuple[str, ...], ranges:
             except Exception as error:  # noqa: BLE001 - a plant that cannot run it says why, in its row
                 out["runs"][plant] = {"error": f"{type(error).__name__}: {error}", "note": note}
                 continue
-            out["runs"][plant] = {k: summary[k] for k in ("stable", "spectral_abscissa", "physics_abscissa", "growth_rate",
-                                                          "growth_resolution", "diverged", "diverged_at", "tip_rms_first",
-                                                          "tip_rms_last", "wall_s")} | {"note": note}
+            out["runs"][plant] = summary.row("stable", "spectral_abscissa", "physics_abscissa", "growth_rate", "growth_resolution",
+                                             "diverged", "diverged_at", "tip_rms_first", "tip_rms_last", "wall_s") | {"note": note}
         return out
 
 

@@ -155,7 +155,7 @@ def spin_up_section(study, nominal, results: dict, out: Path) -> tuple[str, dict
                      "after_vs_fe": None if ref is None else metrics["tip_rms_after"] / ref["tip_rms_after"] - 1,
                      "max_frozen_abscissa": float(np.max(abscissa)),
                      "max_euler_lag_ratio": float(np.nanmax(lag[(scheme, damping)])),
-                     "stable": result.summary()["stable"]})
+                     "stable": result.summary().stable})
     figure = _plot_path(out / "spin_up_abscissa.png", rates, path)
     tips = _plot_schemes(out / "spin_up_tip.png", results, spin.ramp_time)
     lines = ["## Spin-up: schemes during and after the ramp", "",
@@ -341,8 +341,8 @@ def amplitude_numbers(study, plants: list[str], runs: dict, forces: dict) -> tup
                         continue
                     summary = mine.summary()
                     row = {"plant": plant_name, "initial": initial, "amplitude": amplitude, "saturation": saturation,
-                           "scheme": scheme, "stable": summary["stable"], "diverged": summary["diverged"],
-                           "tip_rms": rms(mine.tip), "peak_force": summary["peak_force"],
+                           "scheme": scheme, "stable": summary.stable, "diverged": summary.diverged,
+                           "tip_rms": rms(mine.tip), "peak_force": summary.peak_force,
                            "tip_rms_vs_fe": None if ref is None else rms(mine.tip) / rms(ref.tip) - 1,
                            "waveform_vs_fe": None if ref is None else rms(mine.tip - ref.tip) / rms(ref.tip),
                            "frequency_vs_fe": None, "start_force_vs_fe": None}

@@ -95,16 +95,16 @@ def simulate_point(point: Point, limit: float) -> dict:
         result = run_closed_loop(s, plant=plant, design=design, energy_design=energy, deadline=started + limit)
         summary = result.summary()
         timed_out = isinstance(result.diverged, TimeLimitReached)
-        first, last = summary["tip_rms_first"], summary["tip_rms_last"]
-        row |= {name: summary[name] for name in ("spectral_abscissa", "physics_abscissa", "tip_rms_first", "tip_rms_last",
-                                                  "peak_force", "residual_energy_last", "sim_s")}
+        first, last = summary.tip_rms_first, summary.tip_rms_last
+        row |= summary.row("spectral_abscissa", "physics_abscissa", "tip_rms_first", "tip_rms_last", "peak_force",
+                           "residual_energy_last", "sim_s")
         row |= {
-            "stable": None if timed_out else summary["stable"],
-            "diverged": summary["diverged"] and not timed_out,
+            "stable": None if timed_out else summary.stable,
+            "diverged": summary.diverged and not timed_out,
             "timed_out": timed_out,
             "tip_rms_reduction_db": 20 * math.log10(first / last) if first and last else None,  # None: too short
-            "error": f"timed out: per-point limit {limit:g} s reached at t = {summary['sim_s']:.4g} s of {s.duration:g} s"
-            if timed_out else summary["error"],
+            "error": f"timed out: per-point limit {limit:g} s reached at t = {summary.sim_s:.4g} s of {s.duration:g} s"
+            if timed_out else summary.error,
         }
     except Exception as error:  # noqa: BLE001 - the point's row carries it; the sweep goes on
         row |= {"error": f"{type(error).__name__}: {error}", "diverged": False, "timed_out": False}

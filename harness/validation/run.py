@@ -159,7 +159,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         for result, loop in zip(job.results, job.loops):
             key = (plant_name, result.scenario.scheme, damping)
             results[key], loops[key] = result, loop
-            runs.append(result.summary() | loop.margins.row())
+            runs.append(result.summary().row() | loop.margins.row())
     modes = {plant: tables for plant, tables in modes.items() if len(tables) == len(dampings)}
     rows = [c.row() for c in agreement(results, modes, {key: loop.margins for key, loop in loops.items()})]
     recorded = [d for d in dampings if any(key[2] == d for key in results)]
