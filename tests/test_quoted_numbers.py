@@ -50,8 +50,9 @@ def _result(t: np.ndarray, mode1: np.ndarray, modes: int = 3) -> SimpleNamespace
 
 def test_mode1_frequency_of_a_sinusoid_with_an_offset():
     """8 Hz over 1 s sampled at 10 kHz, offset by 0.3 of its amplitude: 2 pi 8 rad/s. The crossings
-    are interpolated linearly (error ~ (omega dt)^2 / 8 of a half period, 3e-5) and the mean taken
-    out of 8 whole periods sampled at both ends is 1e-4 of the amplitude: within 1e-5."""
+    are interpolated linearly (an error up to (omega dt)^2 / 8 = 3e-6 of a sample) and the mean taken
+    out of 8 whole periods sampled at both ends is 1e-4 of the amplitude off: measured -3.9e-6,
+    held to 1e-5."""
     t = np.linspace(0.0, 1.0, 10_001)
     omega = 2 * np.pi * 8.0
     assert mode1_frequency(_result(t, 0.3 + np.cos(omega * t + 0.4))) == pytest.approx(omega, rel=1e-5)
