@@ -11,6 +11,7 @@ import sys
 import msgspec
 
 from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
+from harness.model.defaults import REFERENCE
 from harness.model.tables import check_names
 from harness.model.scenario import ALL_SCHEMES
 from plants.beam import PLANES, InputError
@@ -23,8 +24,8 @@ MAX_RATES = 400
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_study_argument(parser)
-    parser.add_argument("--plant", nargs="+", default=["fe"], metavar="P",
-                        help="fe | modal | exudyn | mujoco, one or more, overlaid in the figures (default fe)")
+    parser.add_argument("--plant", nargs="+", default=[REFERENCE], metavar="P",
+                        help=f"{' | '.join(PLANTS)}, one or more, overlaid in the figures (default {REFERENCE})")
     parser.add_argument("--plane", help=f"bending plane: {' | '.join(PLANES)} (default: the study's, in-plane)")
     rates = parser.add_mutually_exclusive_group()
     rates.add_argument("--eta", nargs="+", type=float, metavar="X",

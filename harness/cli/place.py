@@ -12,6 +12,7 @@ import sys
 
 from harness import stops
 from harness.cli.options import add_damping_model_argument, add_study_argument, study_from_args
+from harness.model.defaults import REFERENCE
 from plants.paper_data import PAPER_DAMPING
 from plants.registry import PLANTS
 
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--{name} must be an integer >= 1, got {value}")
     study = study_from_args(args)
     section = study.placement
-    scenario = study.scenario(scheme=args.scheme, plant=args.plant or section.plant or "fe", damping=args.damping,
+    scenario = study.scenario(scheme=args.scheme, plant=args.plant or section.plant or REFERENCE, damping=args.damping,
                               eta=args.eta)
     candidates = section.candidates(scenario.layout(), actuator_nodes=args.actuator_nodes,
                                     actuator_x=args.actuator_positions, sensor_nodes=args.sensor_nodes,

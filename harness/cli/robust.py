@@ -13,6 +13,7 @@ import shlex
 import sys
 
 from harness.cli.options import add_damping_model_argument, add_study_argument, check_workers, study_from_args
+from controllers.schemes import GAIN_SCHEMES, SCHEDULED
 from harness.model.defaults import REFERENCE
 from harness.model.tables import check_names
 from plants.registry import PLANTS
@@ -23,9 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from harness.robust.parameters import PARAMETERS
 
     add_study_argument(parser)
-    parser.add_argument("--plant", nargs="+", help="plants whose margins are found (default fe; exudyn and mujoco rebuild and "
+    parser.add_argument("--plant", nargs="+", help=f"plants whose margins are found (default {REFERENCE}; exudyn and mujoco rebuild and "
                                                    "linearise per trial); the worst case is sought on the first and replayed on all")
-    parser.add_argument("--scheme", nargs="+", help="schemes (default rotating nonrotating published, plus scheduled with a spin-up)")
+    parser.add_argument("--scheme", nargs="+",
+                        help=f"schemes (default {' '.join(GAIN_SCHEMES)}, plus {SCHEDULED} with a spin-up)")
     parser.add_argument("--damping", type=float,
                         help=f"the plant's nominal material damping ratio (default: the study's, else {PAPER_DAMPING:g})")
     add_damping_model_argument(parser, default=None)

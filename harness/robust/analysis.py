@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from harness.model.defaults import REFERENCE
 from harness.model.scenario import Scenario
 from harness.robust.bench import Bench, describe_pole, fe_model
 from harness.robust.margins import Margin, margins, relative
@@ -170,7 +171,7 @@ def share_of_margin(scenario: Scenario, fe: dict, simulator: Scenario, ranges: d
     from harness.robust.simulators import linearised
     from plants.registry import plant_modes
 
-    fe_scenario = replace(scenario, plant="fe")
+    fe_scenario = replace(scenario, plant=REFERENCE)
     A_f, B_f, C_f = fe_model(fe_scenario)
     A_s, B_s, C_s = linearised(simulator)
     freq = [np.array(plant_modes(s.plant, s.plant_spec(), PAPER_MODES, **s.plant_options())["lambda"]) for s in (fe_scenario, simulator)]

@@ -102,7 +102,8 @@ def frozen_spin_path(scenarios: list, rates: np.ndarray) -> list[tuple[np.ndarra
     plants: dict = {}
     values = []
     for scenario in scenarios:
-        linear = replace(scenario, saturation=None, spin_up=0.0, spin_profile=Scenario.spin_profile, plant="fe", physics_step=None)
+        linear = replace(scenario, saturation=None, spin_up=0.0, spin_profile=Scenario.spin_profile, plant=REFERENCE,
+                         physics_step=None)
         design = design_for(scenario)
         controller = controller_for(design, scenario.control_period, scenario.delay_samples,
                                     feedforward=feedforward_of(scenario, design))
