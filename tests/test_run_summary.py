@@ -87,3 +87,18 @@ def test_a_given_plant_is_the_only_plant(monkeypatch) -> None:
     assert run_closed_loop(scenario, plant=plant).steps == scenario.steps
     plant.reset(Scenario().initial_condition())  # still open: the caller closes it
     plant.close()
+
+
+def test_the_golden_quantities_and_a_subset_row_name_summary_fields() -> None:
+    """The golden values and robust's replay rows name fields of the one run-summary type; a
+    misspelt name fails where it is asked for, not as a missing JSON key downstream."""
+    from dataclasses import fields
+
+    from harness.closed_loop.runner import RunSummary
+    from harness.validation.golden import RUN_KEYS
+
+    assert set(RUN_KEYS) <= {f.name for f in fields(RunSummary)}
+    summary = result(duration=0.01).summary()
+    assert list(summary.row("stable", "peak_force")) == ["stable", "peak_force"]
+    with pytest.raises(KeyError):
+        summary.row("tip_rms")
