@@ -54,8 +54,9 @@ def _plant_and_beam(args: argparse.Namespace):
     return study, plant, beam_from_study(study, args)
 
 
-def frequencies(args: argparse.Namespace) -> dict:
-    study, plant, beam = _plant_and_beam(args)
+def frequencies(args: argparse.Namespace, inputs: tuple | None = None) -> dict:
+    """The plant's modes (``inputs``: _plant_and_beam's, made here if not given)."""
+    study, plant, beam = inputs or _plant_and_beam(args)
     info = PLANTS[plant]
     refuse_inapplicable(plant, "plant", {f"--{mesh}": (getattr(args, mesh), tuple(p for p in MODE_PLANTS if PLANTS[p].mesh == mesh))
                                          for mesh in ("elements", "segments")}
@@ -114,7 +115,8 @@ def _flapwise_reference(beam, eta: float, elements: int, count: int) -> np.ndarr
 
 
 def run(args: argparse.Namespace) -> int:
-    result = frequencies(args)
+    inputs = _plant_and_beam(args)
+    result = frequencies(args, inputs)
     if args.json:
         print(json_text(result))
         return 0
@@ -124,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         f"axial DOFs {'on' if result['axial'] else 'off'}, eta = {result['eta']:.4f} "
         f"(Omega = {result['omega_spin_rad_s']:.2f} rad/s, {result['omega_spin_rad_s'] * 30 / np.pi:.0f} rpm)"
     )
-    beam = _plant_and_beam(args)[2]
+    beam = inputs[2]
     paper = None
     if is_default_beam(beam.with_plane("inplane")) and abs(result["eta"]) < 1e-12:
         paper = ("Table 1, eta = 0", TABLE1_ETA0)
