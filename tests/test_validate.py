@@ -172,7 +172,11 @@ def test_a_blade_that_is_not_the_papers_passes_every_check_for_its_stated_reason
     failed = [c for c in payload["agreement"] if not c["pass"]]
     assert not failed, failed
     derived = [c for c in payload["agreement"] if "reason" in c]
-    assert derived and all("start's mode-1 amplitude" in c["reason"] for c in derived)
+    response = [c for c in derived if any(k in c["check"] for k in ("tip-RMS", "residual-energy", "zeta=0.02 spectral"))]
+    assert response and all("start's mode-1 amplitude" in c["reason"] for c in response)
+    # the undamped abscissae of the integrating plants carry their integrator's own shift
+    undamped = [c for c in derived if "zeta=0 spectral-abscissa" in c["check"]]
+    assert {c["plant"] for c in undamped} == {"exudyn", "mujoco"} and all("integrator" in c["reason"] for c in undamped)
     modal = [c for c in derived if c["plant"] == "modal" and "tip-RMS" in c["check"]]
     # the modal plant's tip RMS differs by its start (measured 7.7e-4 to 9.2e-4): more than the paper's 1e-4 floor
     assert all(abs(c["value"]) > 1e-4 and c["tolerance"] > 1e-4 for c in modal), modal

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.schemes import DESIGNED_SCHEMES
+from harness.closed_loop.runner import rms
 from harness.model.defaults import REFERENCE
 from plants.paper_data import PAPER_MODES as MODES  # "the first six modes": 4 controlled, 2 residual
 
@@ -186,7 +187,7 @@ def agreement(results: dict, modes: dict, loops: dict) -> list[Check]:
                 tip_tolerance = case_tolerance(plant, mine, ref, frequency, omega_1, tol["tip_rms"])
                 abscissa = (integrator_tolerance(mine, ref, tol["abscissa_undamped"]) if damping == 0 else
                             case_tolerance("linear", mine, ref, frequency, omega_1, tol["abscissa_damped"]))
-                rows = [("tip-RMS ratio - 1", _rms(mine) / _rms(ref) - 1, *tip_tolerance),
+                rows = [("tip-RMS ratio - 1", rms(mine.tip) / rms(ref.tip) - 1, *tip_tolerance),
                         ("log2 final residual-energy ratio",
                          float(np.log2(_final_level(mine, omega_1) / _final_level(ref, omega_1))),
                          *case_tolerance(plant, mine, ref, frequency, omega_1, tol["residual_energy"], energy=True)),
@@ -224,10 +225,6 @@ def numerical_damping(results: dict) -> dict:
         flagged = any(not (abs(v["relative_difference"]) <= NUMERICAL_DAMPING_BOUND) for v in schemes.values())
         flags[plant] = {"numerically_damped": flagged, "bound": NUMERICAL_DAMPING_BOUND, "schemes": schemes}
     return flags
-
-
-def _rms(result) -> float:
-    return float(np.sqrt(np.mean(result.tip**2)))
 
 
 def _final_level(result, omega_1: float) -> float:
