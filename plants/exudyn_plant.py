@@ -1,15 +1,20 @@
-"""Exudyn plant: the beam as fully nonlinear ANCF cable elements on a driven rigid hub.
+"""Exudyn plant: the beam as fully nonlinear ANCF cable elements on a spinning hub.
 
-The beam (``ObjectANCFCable2D``, nodes carry position and slope vectors) lives in the inertial
-frame; its root is clamped to a rigid hub whose centre is fixed and whose angle is prescribed:
-at constant spin by a velocity-level coordinate constraint, during a spin-up by the Spin's
-theta(t) at position level (a symbolic, i.e. C++, user function).
-
-Steady state and eigen analysis use the same beam in the rotating frame. ANCF coordinates are
+At constant spin the beam is integrated in the frame rotating with the hub. ANCF coordinates are
 positions and slope vectors and the mass matrix M is constant, so rotating the frame adds exact
 linear terms: M (q'' + 2 Omega J q' - Omega^2 q) + f_el(q) = f, J the 90-degree rotation of
-every 2-vector. The static solve of that model is the centrifugally stretched equilibrium; it is
-mapped to the inertial frame (theta = 0) with rigid-rotation velocities Omega J q. Its complex
+every 2-vector. They enter as constant matrices of one generic object, the root is clamped by
+coordinate constraints and the actuators push along the frame's fixed transverse axis: no Python
+runs inside Newton's loop. During a spin-up the beam lives in the inertial frame instead; its root
+is clamped to a rigid hub whose centre is fixed and whose angle follows the Spin's theta(t) at
+position level (a symbolic, i.e. C++, user function), and the actuator direction turns with it.
+The rotating form is also the more accurate at the default step: over a 20 ms loop (TipLoad start,
+50 N sine, 2 % modal) its 25 us tip history is 1.0e-4 (rms) from the converged one (2.5 us; the
+two forms converge to the same, 1.2e-5 apart), the inertial form's 1.2e-3: integrating the large
+rotation costs generalized-alpha an O(h^2) error the rotating frame does not make.
+
+The static solve of the rotating model is the centrifugally stretched equilibrium (mapped to the
+inertial frame at theta = 0 with rigid-rotation velocities Omega J q for a spin-up); its complex
 eigenvalues are the plant's modes.
 
 Material damping (plants.damping), from the rotating-frame tangent model (M, K) and the cable's
@@ -17,26 +22,28 @@ material stiffness K_m (its damping matrix at unit Kelvin-Voigt factor): ``kelvi
 cable's own bendingDamping = beta EI, axialDamping = beta EA; ``modal`` and ``mass`` are the law's
 damping matrix D applied to the cable's strain rates (plants.damping_strain: D exactly in the
 linearisation, no force for any rigid motion, so no damping of the large rotations and the
-foreshortening of a large deflection), a Python force and velocity Jacobian of a generic object,
-evaluated at each Newton iteration with the other forces, in both the inertial (in-plane) and
-the rotating-frame (flapwise) model. The linearisations carry D itself.
+foreshortening of a large deflection). In the rotating frame the force splits exactly into its
+linearisation -D q' (q' the rates relative to the frame, which carry all of the strain rate),
+a constant damping matrix of the generic object, and the remainder f + D q', second order in the
+deflection, evaluated once per control period from the state at its start and held as a force
+vector (1e-6 of the tip history in the loop above). In the inertial frame (spin-up) the whole
+force and its velocity Jacobian are Python functions evaluated at each Newton iteration. The
+linearisations carry D itself.
 
 Stepping: one SolveSteps call per control period continues the integration, state and
 generalized-alpha history included; the actuator force is a named symbolic value read by a C++
 load function. When the held force changes, the start-of-step acceleration is made consistent
 with it (a zero-order hold jumps there): otherwise generalized-alpha carries the old force's
 acceleration into the new period, an O(h) lag that raises the undamped loop's growth by 37 %.
-SolveSteps refreshes the Jacobian per call, which costs about what it saves in Newton iterations
-(2 per step instead of 5.7): 1.45x one uninterrupted SolveDynamic at 25 us, against 1.56x for a
-pre-step hand-over to a worker thread running one SolveDynamic.
+SolveSteps refreshes the Jacobian per call; the rotating model's is a dense block (the generic
+object, the modal law's D), so it is factorised densely.
 
 Linearisation (the protocol's), about the stretched steady state in the rotating frame, on the
 free ANCF co-ordinates: as physics, Exudyn's ComputeLinearizedSystem (M, D, K) of the rotating
 model with the same damping; as integrated, generalized-alpha's own step on that model with the
-solver's parameters (state [q; v; a]), over the substeps with the force held. The inertial plant
-follows that map to 2e-4 to 8e-4 of a period's change in position and 2e-3 in velocity (its
-rotating-frame form differs from the inertial integration at O(h^2)); the physics' exact hold
-misses by 10 times more.
+solver's parameters (state [q; v; a]), over the substeps with the force held: at constant spin the
+plant's own integration, but for the remainder and the plant's exact object Jacobian (which only
+steers Newton).
 """
 
 from __future__ import annotations
@@ -206,21 +213,39 @@ def _skew(n: int) -> np.ndarray:
     return np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
 
 
+def _no_jacobian_terms(n: int):
+    """A Jacobian user function adding nothing to the generic object's constant K and D: given
+    one, Exudyn adds those matrices directly; without one it differentiates the object
+    numerically, 0.6 ms of each Jacobian at 12 elements (15 times this Python call)."""
+    zero = np.zeros((n, n))
+
+    def jacobian(mbs, t, itemNumber, q, q_t, fODE2, fODE2_t):
+        return zero
+
+    return jacobian
+
+
 def _add_rotating_beam(mbs: exu.MainSystem, beam: Beam, omega: float, elements: int, beta: float,
-                       damping: np.ndarray | None = None) -> tuple[list, list]:
+                       damping: np.ndarray | None = None, stepping: bool = False) -> tuple[list, list, object]:
     """The beam clamped in the frame rotating at constant omega, inertial terms exact, with a
     damping matrix on the relative motion (all ANCF co-ordinates). In-plane:
     the model's plane is the plane of rotation, so -Omega^2 M q acts on every co-ordinate and
     the Coriolis term 2 Omega M J q' couples x and y. Flapwise: the model's plane holds the beam
     and the spin axis (model y = flap), so the centrifugal term acts on the x components only (it
     stretches and stiffens, and does not soften the flap co-ordinate) and there is no Coriolis
-    term (the flap velocity is along the spin axis); the chordwise motion is left out."""
+    term (the flap velocity is along the spin axis); the chordwise motion is left out.
+    ``stepping``: the plant's own model, whose Newton gets the generic object's exact Jacobian
+    (_no_jacobian_terms); the static, eigen and linearisation models keep Exudyn's numerical one,
+    which moves their eigenvalues by 2e-9 relative (the golden values were made with it).
+    Returns the nodes, the cables and the generic object of the inertial and damping terms (None
+    when there are none)."""
     nodes, cables = _add_beam(mbs, beam, elements, beta)
+    generic = None
     if omega > 0.0 or damping is not None:
         mass = _mass_matrix(beam, elements)
         n = mass.shape[0]
         spun = np.eye(n) if beam.plane == "inplane" else np.diag(np.tile([1.0, 0.0], n // 2))  # co-ordinates Omega acts on
-        mbs.AddObject(
+        generic = mbs.AddObject(
             ObjectGenericODE2(
                 nodeNumbers=nodes,
                 massMatrix=np.zeros((n, n)),
@@ -228,13 +253,14 @@ def _add_rotating_beam(mbs: exu.MainSystem, beam: Beam, omega: float, elements: 
                 forceVector=omega**2 * mass @ spun @ _reference(beam, elements),  # node coordinates are displacements
                 dampingMatrix=(2.0 * omega * mass @ _skew(n) if beam.plane == "inplane" else np.zeros((n, n)))
                 + (0.0 if damping is None else damping),
+                jacobianUserFunction=_no_jacobian_terms(n) if stepping else 0,
             )
         )
     ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
     for c in CLAMP:
         root = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=c))
         mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, root]))
-    return nodes, cables
+    return nodes, cables, generic
 
 
 def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float,
@@ -243,7 +269,7 @@ def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_fo
     transverse tip force; the container owns the system, so keep both."""
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
-    nodes, _ = _add_rotating_beam(mbs, beam, omega, elements, beta, damping)
+    nodes = _add_rotating_beam(mbs, beam, omega, elements, beta, damping)[0]
     if tip_force:
         tip = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
         mbs.AddLoad(LoadForceVector(markerNumber=tip, loadVector=[0.0, tip_force, 0.0]))
@@ -410,8 +436,9 @@ def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
 
 
 class ExudynPlant:
-    """The beam as ``elements`` ANCF cable elements on a hub with prescribed rotation, integrated by
-    Exudyn (generalized-alpha, spectral radius 0.99) at ``physics_step``; material damping by the
+    """The beam as ``elements`` ANCF cable elements on a hub with prescribed rotation (in the frame
+    turning with it at constant spin), integrated by Exudyn (generalized-alpha, spectral radius
+    0.99) at ``physics_step``; material damping by the
     run's damping law (modal, Kelvin-Voigt or mass-proportional) on the cable's strain rates.
 
     ``beta``: the cables' Kelvin-Voigt factor [s] under the kelvin-voigt law. See the module docstring."""
@@ -444,6 +471,12 @@ class ExudynPlant:
         self._force_acceleration = np.zeros((self._q_ref.size, loads.shape[1]))  # rotating frame, per newton
         self._force_acceleration[free] = linalg.solve(mass, loads, assume_a="pos")
         self._force_acceleration_turned = _skew(self._q_ref.size) @ self._force_acceleration  # R(theta) a = cos a + sin J a
+        # the modal or mass law on the cables' strain rates: objective at any deflection, D itself
+        # in the linearisation about the steady state at the final spin (plants.damping_strain)
+        self._strain = None if self._damping is None else StrainRateDamping(
+            self._damping, _static_state(beam, spec.spin.omega, elements, 0.0), elements, beam.length, CLAMP)
+        if spec.spin.constant:  # the generic object and the modal law's D make the Jacobian a dense block
+            self._settings.linearSolver.solverType = exu.LinearSolverType.EigenDense
         self._build()
         self._solver: exu.MainSolverImplicitSecondOrder | None = None
         self._steps = 0
@@ -453,22 +486,27 @@ class ExudynPlant:
         sc = exu.SystemContainer()
         mbs = sc.AddSystem()
         self._user_functions = []  # symbolic functions must outlive the system that calls them
-        if self.spec.beam.plane == "flapwise":  # rotating frame: the actuator direction is fixed in it
-            nodes, cables = _add_rotating_beam(mbs, self.spec.beam, self.spec.spin.omega, self.elements, self.beta)
-            self._add_strain_rate_damping(mbs, nodes)
+        self._remainder_object = None  # rotating frame: the generic object whose force vector holds the remainder
+        if self.spec.spin.constant:  # rotating frame: the actuator direction is fixed in it
+            nodes, cables, generic = _add_rotating_beam(mbs, self.spec.beam, self.spec.spin.omega, self.elements,
+                                                        self.beta, self._damping, stepping=True)
             self._add_actuators(mbs, cables, Spin(0.0))
+            if self._strain is not None:
+                self._remainder_object = generic
             hub = None
         else:
             nodes, cables, hub = self._add_hub_and_beam(mbs)
             self._add_actuators(mbs, cables, self.spec.spin)
         mbs.Assemble()
         self._sc, self._mbs = sc, mbs
+        if self._remainder_object is not None:
+            self._centrifugal_force = np.array(mbs.GetObjectParameter(self._remainder_object, "forceVector"))
         self._hub = None if hub is None else mbs.GetNodeODE2Index(hub)
         first = mbs.GetNodeODE2Index(nodes[0])
         self._beam = slice(first, first + self._q_ref.size)
 
     def _add_hub_and_beam(self, mbs: exu.MainSystem) -> tuple[list, list, int]:
-        """In-plane: the beam in the inertial frame, clamped to the hub driven along the spin."""
+        """Spin-up: the beam in the inertial frame, clamped to the hub driven along theta(t)."""
         spec, beam = self.spec, self.spec.beam
         hub = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[0.0, 0.0, 0.0]))
         hub_body = mbs.AddObject(ObjectRigidBody2D(nodeNumber=hub, mass=beam.rho_A * beam.length, inertia=beam.rho_A * beam.length**3 / 3))
@@ -479,24 +517,21 @@ class ExudynPlant:
             centre = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=c))
             mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, centre]))
         hub_angle = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=hub, coordinate=2))
-        if spec.spin.constant:
-            mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offset=spec.spin.omega, velocityLevel=True))
-        else:
 
-            def angle(mbs, t, itemNumber, lOffset):
-                return spec.spin.angle(t, _Symbolic)
+        def angle(mbs, t, itemNumber, lOffset):
+            return spec.spin.angle(t, _Symbolic)
 
-            def rate(mbs, t, itemNumber, lOffset):
-                return spec.spin.rate(t, _Symbolic)
+        def rate(mbs, t, itemNumber, lOffset):
+            return spec.spin.rate(t, _Symbolic)
 
-            drive = [
-                CreateSymbolicUserFunction(mbs, f, name, itemTypeName="ObjectConnectorCoordinate")
-                for f, name in ((angle, "offsetUserFunction"), (rate, "offsetUserFunction_t"))
-            ]
-            mbs.AddObject(
-                ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offsetUserFunction=drive[0], offsetUserFunction_t=drive[1])
-            )
-            self._user_functions += drive
+        drive = [
+            CreateSymbolicUserFunction(mbs, f, name, itemTypeName="ObjectConnectorCoordinate")
+            for f, name in ((angle, "offsetUserFunction"), (rate, "offsetUserFunction_t"))
+        ]
+        mbs.AddObject(
+            ObjectConnectorCoordinate(markerNumbers=[ground, hub_angle], offsetUserFunction=drive[0], offsetUserFunction_t=drive[1])
+        )
+        self._user_functions += drive
         mbs.AddObject(
             ObjectJointGeneric(
                 markerNumbers=[
@@ -509,14 +544,11 @@ class ExudynPlant:
         return nodes, cables, hub
 
     def _add_strain_rate_damping(self, mbs: exu.MainSystem, nodes: list) -> None:
-        """The modal or mass law's matrix D on the cables' strain rates (plants.damping_strain):
-        objective at any deflection, D itself in the linearisation about the steady state at the
-        final spin; a Python force evaluated at every Newton iteration."""
-        if self._damping is None:
+        """Inertial frame: the modal or mass law's strain-rate force as a Python force and
+        velocity Jacobian of a generic object, evaluated at every Newton iteration."""
+        if self._strain is None:
             return
-        beam, q_ref = self.spec.beam, self._q_ref
-        law = StrainRateDamping(self._damping, _static_state(beam, self.spec.spin.omega, self.elements, 0.0),
-                                self.elements, beam.length, CLAMP)
+        law, q_ref = self._strain, self._q_ref
 
         def force(mbs, t, itemNumber, q, q_t):
             return law.force(q_ref + np.asarray(q), np.asarray(q_t))
@@ -588,6 +620,7 @@ class ExudynPlant:
             v[self._hub + 2] = omega0
         sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
+        self._strain_remainder(q, v)
         for force in self._forces:
             force.SetValue(0.0)
         self._held[:] = 0.0
@@ -611,6 +644,9 @@ class ExudynPlant:
         for variable, value in zip(self._forces, values, strict=True):
             variable.SetValue(value)
         self._hold(np.array(values))
+        if self._remainder_object is not None:
+            sd = self._mbs.systemData
+            self._strain_remainder(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t())
         # SolveSteps continues the integration (state and generalized-alpha history) over
         # [startTime, endTime]; the solver's own time is startTime + index * step, so both are set.
         it = self._solver.it  # a copy: modify, then assign back
@@ -621,6 +657,15 @@ class ExudynPlant:
         value = self._rotating_field(self._mbs.systemData.GetODE2Coordinates())[0]
         check_finite(NAME, time, value[0::2], self.spec.divergence_bound)
         return self._sensor_map @ value, {"time": time}
+
+    def _strain_remainder(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Rotating frame, at the start of a control period with ODE2 coordinates q and rates v: the
+        strain-rate force less its linear part -D q' (the generic object's), held over the period."""
+        if self._remainder_object is None:
+            return
+        q, v = q[self._beam], v[self._beam]
+        remainder = self._strain.force(self._q_ref + q, v) + self._damping @ v
+        self._mbs.SetObjectParameter(self._remainder_object, "forceVector", self._centrifugal_force + remainder)
 
     def _run(self, solve, time: float) -> None:
         """One solver call; any failure leaves the plant needing a reset."""
@@ -651,7 +696,7 @@ class ExudynPlant:
         return value, -s * dr[..., 0::2] + c * dr[..., 1::2] - theta_rate * (c * r[..., 0::2] + s * r[..., 1::2])
 
     def snapshot(self) -> np.ndarray:
-        """[q; q_t]: the ODE2 coordinates and their rates (inertial frame)."""
+        """[q; q_t]: the ODE2 coordinates and their rates (rotating frame, inertial in a spin-up)."""
         sd = self._mbs.systemData
         return np.concatenate([sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()])
 
@@ -665,14 +710,14 @@ class ExudynPlant:
 
     def _hold(self, values: np.ndarray) -> None:
         """The force jumps to ``values`` now: so does the acceleration, M^-1 b dF in the rotating
-        frame turned to the inertial one (the zero-order hold, which generalized-alpha's stored
+        frame (turned to the inertial one in a spin-up; the zero-order hold, which generalized-alpha's stored
         start-of-step acceleration would otherwise smear over the next step)."""
         change = values - self._held
         self._held = values
         if not change.any():
             return
         sd = self._mbs.systemData
-        theta = 0.0 if self._hub is None else sd.GetODE2Coordinates()[self._hub + 2]  # flapwise: the rotating frame
+        theta = 0.0 if self._hub is None else sd.GetODE2Coordinates()[self._hub + 2]  # constant spin: the rotating frame
         acceleration = sd.GetODE2Coordinates_tt()
         turned = math.cos(theta) * self._force_acceleration + math.sin(theta) * self._force_acceleration_turned
         acceleration[self._beam] += turned @ change

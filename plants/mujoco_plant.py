@@ -25,9 +25,15 @@ transverse component is the deflection.
 Material damping (plants.damping, built from the chain's own prescribed-hub linearisation: joint
 mass matrix M, tangent stiffness K, joint springs diag(k) as the material stiffness), relative
 to the hub, so it acts in every physics step on the motion relative to the rotating frame:
-``kelvin-voigt`` as joint damping c_j = beta k_j (implicit in Euler); ``modal`` and ``mass`` as a
-full damping matrix D = sum_i d_i v_i v_i^T, one fixed tendon per eigenvector v_i of D with
-coefficients v_i and damping d_i (explicit in Euler; the default step keeps the damped bound).
+``kelvin-voigt`` as joint damping c_j = beta k_j (implicit in Euler); ``modal`` and ``mass`` as the
+full damping matrix D in MuJoCo's passive forces, qfrc_passive -= D qvel on the beam joints, added
+at the end of mj_passive by a passive-force callback (mjcb_passive) that this module installs
+around its own stepping, inverse dynamics and mjd_transitionFD calls only (MuJoCo refuses to
+compile any model while a Python one is installed) and that acts on the models registered here
+only (explicit in Euler, as joint damping is not; the default step keeps the damped bound). A
+mj_step called on the model from outside the plant runs without it. It replaces one fixed tendon per eigenvector of D (the same force, to
+round-off): MuJoCo spends about 0.6 us per tendon and step, 24 tendons 2.3x the Kelvin-Voigt
+step at N = 24, the callback 4 us per step.
 Without material damping there is none at all (no numerical damping either: symplectic Euler).
 
 Linearisation (the protocol's): as integrated, MuJoCo's own one-step Jacobian (mjd_transitionFD)
@@ -37,8 +43,10 @@ M q'' + (C + D) q' + K q = J^T F from central differences of MuJoCo's inverse dy
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -195,9 +203,8 @@ def _tip_body(beam: Beam, tip: float) -> str:
             f'mass="{float(beam.tip_mass)!r}" diaginertia="{0.0!r} {J!r} {J!r}"/></body>')
 
 
-def _mjcf(spec: PlantSpec, chain: Chain, integrator: str, tendons: tuple[np.ndarray, np.ndarray] | None = None) -> str:
-    """MJCF of hub + chain generated from the beam data; beam joint damping is set afterwards.
-    ``tendons`` = (coefficients (N, n_t), dampings (n_t,)): fixed tendons realising a damping matrix."""
+def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
+    """MJCF of hub + chain generated from the beam data; beam damping is set afterwards."""
     lay = spec.layout
     direction, hinge = TRANSVERSE[spec.beam.plane]
     gear = " ".join("1" if i == direction else "0" for i in range(6))
@@ -230,15 +237,6 @@ def _mjcf(spec: PlantSpec, chain: Chain, integrator: str, tendons: tuple[np.ndar
         f'<framepos name="y{i}" objtype="site" objname="sen{i}" reftype="site" refname="hubref"/>'
         for i in range(len(lay.sensor_x))
     )
-    damping = ""
-    if tendons is not None:
-        coefs, values = tendons
-        damping = "<tendon>" + "".join(
-            f'<fixed name="damping{i}" damping="{float(d)!r}">'
-            + "".join(f'<joint joint="j{j}" coef="{float(c)!r}"/>' for j, c in enumerate(coefs[:, i]))
-            + "</fixed>"
-            for i, d in enumerate(values)
-        ) + "</tendon>"
     # The hub motor's gear is C_HUB so that ctrl ~ Omega stays below MuJoCo's 1e10 "bad ctrl" limit.
     return f"""<mujoco model="rotating_beam">
   <compiler angle="radian"/>
@@ -252,7 +250,7 @@ def _mjcf(spec: PlantSpec, chain: Chain, integrator: str, tendons: tuple[np.ndar
       <site name="hubref"/>{sites.get(-1, "")}
       {bodies}
     </body>
-  </worldbody>{damping}
+  </worldbody>
   <actuator><motor name="spin" joint="hub" gear="{C_HUB!r}" ctrllimited="false"/>{actuators}</actuator>
   <sensor>{sensors}</sensor>
 </mujoco>"""
@@ -293,11 +291,12 @@ def linearise(model: mujoco.MjModel, omega: float) -> Linearisation:
     n = model.nv - 1
     K, C = np.empty((n, n)), np.empty((n, n))
     q0 = zero = np.zeros(n)
-    for i in range(n):
-        d = np.zeros(n)
-        d[i] = _FD_EPS
-        K[:, i] = _beam_forces(model, data, q0 + d, zero, omega) - _beam_forces(model, data, q0 - d, zero, omega)
-        C[:, i] = _beam_forces(model, data, q0, d, omega) - _beam_forces(model, data, q0, -d, omega)
+    with _damped():
+        for i in range(n):
+            d = np.zeros(n)
+            d[i] = _FD_EPS
+            K[:, i] = _beam_forces(model, data, q0 + d, zero, omega) - _beam_forces(model, data, q0 - d, zero, omega)
+            C[:, i] = _beam_forces(model, data, q0, d, omega) - _beam_forces(model, data, q0, -d, omega)
     _set_relative_state(data, q0, zero, omega)
     mujoco.mj_forward(model, data)
     full = np.empty((model.nv, model.nv))
@@ -321,6 +320,34 @@ def default_physics_step(control_period: float, omega_max: float, integrator: st
     return control_period / n
 
 
+_DAMPING: dict[int, np.ndarray] = {}  # MjModel address -> D on its beam joints
+
+
+def _passive(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """mjcb_passive: the registered damping matrix's force on the beam joints, none elsewhere."""
+    D = _DAMPING.get(model._address)
+    if D is not None:
+        data.qfrc_passive[1:] -= D @ data.qvel[1:]
+
+
+def _register_damping(model: mujoco.MjModel, D: np.ndarray) -> None:
+    """Apply D in ``model``'s passive forces (within _damped) for as long as the model lives."""
+    address = model._address
+    _DAMPING[address] = np.ascontiguousarray(D)
+    weakref.finalize(model, _DAMPING.pop, address, None)  # a freed address may be reused by another model
+
+
+@contextlib.contextmanager
+def _damped():
+    """The registered damping matrices in MuJoCo's passive forces for the calls inside."""
+    previous = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(_passive)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(previous)
+
+
 @dataclass(frozen=True)
 class ChainModel:
     """A compiled chain, its material damping and its linearisation at spec.spin.omega."""
@@ -329,7 +356,7 @@ class ChainModel:
     model: mujoco.MjModel
     linearisation: Linearisation  # material damping included in C
     damping: np.ndarray  # D of the spec's damping law in the beam joints [N m s]
-    explicit_ratio: float  # modal ratio of the explicitly integrated (tendon) damping on the top mode
+    explicit_ratio: float  # modal ratio of the explicitly integrated (passive-force) damping on the top mode
 
 
 def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = DEFAULT_INTEGRATOR) -> ChainModel:
@@ -343,9 +370,7 @@ def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = D
     if spec.damping_model == "kelvin-voigt":
         model.dof_damping[1:] = np.diag(D)  # diagonal: beta k_j
     elif D.any():
-        values, vectors = linalg.eigh(D)
-        keep = values > 1e-12 * values.max()
-        model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator, (vectors[:, keep], values[keep])))
+        _register_damping(model, D)
         omega, phi = undamped_modes(lin)
         explicit = float(phi[:, -1] @ D @ phi[:, -1] / (2 * omega[-1]))
     if not model.dof_damping[1:].any():
@@ -447,7 +472,8 @@ class MuJoCoPlant:
         m, d = self.model, self.data
         self._drive_hub()
         d.ctrl[1:] = u
-        mujoco.mj_step(m, d, self.substeps)
+        with _damped():
+            mujoco.mj_step(m, d, self.substeps)
         self._steps += 1
         # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
         mujoco.mj_fwdPosition(m, d)
@@ -492,7 +518,8 @@ class MuJoCoPlant:
         data.ctrl[0] = self.spec.spin.omega  # the hub command at constant spin
         mujoco.mj_forward(m, data)
         step, inputs = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, m.nu))
-        mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
+        with _damped():
+            mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
         Phi, Gamma = hold(step, inputs[:, 1:], self.substeps)
         keep = np.arange(1, 2 * nv)  # drop the hub angle
         lay = self.spec.layout

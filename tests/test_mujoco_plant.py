@@ -217,13 +217,13 @@ def test_kelvin_voigt_damping_matched_on_mode_one():
 
 
 @pytest.mark.parametrize("model", ["modal", "mass"])
-def test_matrix_laws_are_tendons_with_the_damping_matrix(model):
-    """The modal and mass laws: one fixed tendon per eigenvector of D, whose passive forces are
-    -D qvel exactly (MuJoCo's own inverse dynamics, differenced)."""
+def test_matrix_laws_are_the_damping_matrix_in_the_passive_forces(model):
+    """The modal and mass laws: MuJoCo's passive forces carry -D qvel exactly (its own inverse
+    dynamics, differenced), through the passive-force callback, on this plant's model only."""
     from plants.mujoco_plant import linearise
 
     plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02, damping_model=model))
-    assert plant.model.ntendon == plant.model.nv - 1 and np.all(plant.model.dof_damping[1:] == 0.0)
+    assert plant.model.ntendon == 0 and np.all(plant.model.dof_damping[1:] == 0.0)
     measured = linearise(plant.model, plant.spec.spin.omega).C
     undamped = linearise(MuJoCoPlant(spec_at(3.0)).model, plant.spec.spin.omega).C
     np.testing.assert_allclose(measured - undamped, plant.damping, atol=1e-9 * np.abs(plant.damping).max())
