@@ -1,38 +1,110 @@
-"""Material damping laws on the Exudyn plant: wall time per physics step under each law at 2 %,
-as a ratio to the undamped plant in the same process (interleaved repeats, the best of each).
-modal and mass: the law's matrix on the cable's strain rates (plants/damping_strain.py, a Python
-force at every Newton iteration); kelvin-voigt: the cable's own native strain-rate damping."""
+"""Material damping in the simulators' own physics, against its goals (issue 21), interleaved in one
+process (BLAS on one thread, as validate runs; best of REPEAT, to damp other load):
 
+* the closed-loop run (scheme 1, 2 %, DURATION s) under the modal law over the same run under the
+  Kelvin-Voigt law (the cable's or the joints' own damping): at most RATIO_GOAL;
+* the plant alone (bench_harness.bare: plant.step with zero force) under the modal law, wall
+  seconds per simulated second: at most bench_harness.BARE_GOAL (quiet machine), the Kelvin-Voigt
+  law's beside it;
+* MuJoCo only: the modal law as one damping tendon per eigenvector of D (its earlier form, built
+  here on the same model) against today's passive-force form, closed loop.
+
+The mass law costs what the modal law costs (the same matrix form); undamped is printed for scale."""
+
+import sys
 import time
+from pathlib import Path
 
+import mujoco
 import numpy as np
+from scipy import linalg
+from threadpoolctl import threadpool_limits
 
-from plants.exudyn_plant import ExudynPlant
-from plants.protocol import PlantSpec, TipLoad
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-DURATION = 0.02  # s simulated per timing (800 physics steps at the default 25 us)
-REPEATS = 3
-LAWS = ("none", "kelvin-voigt", "modal", "mass")
+from bench_harness import BARE_GOAL, bare  # noqa: E402
 
+from harness.closed_loop.runner import run_closed_loop  # noqa: E402
+from harness.closed_loop.scenario import Scenario  # noqa: E402
+from plants import mujoco_plant  # noqa: E402
+from plants.registry import PlantUnavailable, make_plant  # noqa: E402
 
-def per_step(law: str) -> float:
-    spec = PlantSpec(damping_ratio=0.0 if law == "none" else 0.02, damping_model="modal" if law == "none" else law)
-    plant = ExudynPlant(spec)
-    plant.reset(TipLoad())
-    periods = round(DURATION / spec.control_period)
-    started = time.perf_counter()
-    for _ in range(periods):
-        plant.step(np.zeros(1))
-    seconds = time.perf_counter() - started
-    plant.close()
-    return seconds / (DURATION / plant.physics_step)
+DURATION = 0.2
+REPEAT = 3
+RATIO_GOAL = 1.3
+LAWS = ("none", "kelvin-voigt", "modal")
 
 
-def main() -> None:
-    best = {law: min(per_step(law) for _ in range(REPEATS)) for law in LAWS}
-    for law in LAWS:
-        print(f"exudyn {law:>12}: {1e6 * best[law]:7.1f} us per physics step, {best[law] / best['none']:.2f}x undamped")
+def scenario(plant: str, law: str) -> Scenario:
+    return Scenario(plant=plant, duration=DURATION, damping=0.0 if law == "none" else 0.02,
+                    damping_model="modal" if law == "none" else law)
+
+
+def tendon_plant(s: Scenario):
+    """The MuJoCo plant with its modal D as fixed damping tendons (coefficients and damping from
+    D's eigen decomposition) instead of the passive-force callback: the form before issue 21."""
+    plant = make_plant("mujoco", s.plant_spec())
+    values, vectors = linalg.eigh(plant.damping)
+    keep = values > 1e-12 * values.max()
+    tendons = "<tendon>" + "".join(
+        f'<fixed name="damping{i}" damping="{d!r}">' + "".join(f'<joint joint="j{j}" coef="{c!r}"/>' for j, c in enumerate(v)) + "</fixed>"
+        for i, (d, v) in enumerate(zip(values[keep].tolist(), vectors[:, keep].T.tolist()))) + "</tendon>"
+    xml = mujoco_plant._mjcf(plant.spec, plant.chain, plant.integrator).replace("</worldbody>", "</worldbody>" + tendons)
+    model = mujoco.MjModel.from_xml_string(xml)  # not registered: no callback damping on it
+    model.opt.timestep, model.opt.disableflags = plant.physics_step, plant.model.opt.disableflags
+    plant.model, plant.data = model, mujoco.MjData(model)
+    plant._warning_count = plant.data.warning.number
+    return plant
+
+
+def loop_seconds(s: Scenario, plant) -> float:
+    return run_closed_loop(s, plant=plant).wall_s / s.duration
+
+
+def bare_seconds(s: Scenario, plant) -> float:
+    return bare(plant, s.steps) / s.duration
+
+
+def measure(name: str) -> dict[tuple[str, str], float]:
+    """(law, figure) -> best seconds per simulated second, the laws interleaved in every repeat."""
+    plants = {law: make_plant(name, scenario(name, law).plant_spec()) for law in LAWS}
+    if name == "mujoco":
+        plants["tendons"] = tendon_plant(scenario(name, "modal"))
+    best: dict[tuple[str, str], float] = {}
+    for _ in range(REPEAT):
+        for law, plant in plants.items():
+            s = scenario(name, "modal" if law == "tendons" else law)
+            for figure, timed in (("loop", loop_seconds), ("bare", bare_seconds)):
+                best[law, figure] = min(best.get((law, figure), np.inf), timed(s, plant))
+    for plant in plants.values():
+        plant.close()
+    return best
+
+
+def main(names: list[str]) -> None:
+    print(f"closed loop and plant alone, scheme 1, 2 %, {DURATION:g} s, best of {REPEAT} interleaved [s per simulated s]")
+    with threadpool_limits(limits=1, user_api="blas"):
+        for name in names:
+            started = time.perf_counter()
+            try:
+                best = measure(name)
+            except PlantUnavailable as error:
+                print(f"{name:>7} unavailable: {error}")
+                continue
+            laws = [law for law in (*LAWS, "tendons") if (law, "loop") in best]
+            for law in laws:
+                print(f"{name:>7} {law:>12}: closed loop {best[law, 'loop']:6.2f}, plant alone {best[law, 'bare']:6.2f}")
+            ratio = best["modal", "loop"] / best["kelvin-voigt", "loop"]
+            print(f"{name:>7} modal / kelvin-voigt closed loop: {ratio:.2f}  goal <= {RATIO_GOAL:.2f}  "
+                  f"{'ok' if ratio <= RATIO_GOAL else 'MISSED'}")
+            alone = best["modal", "bare"]
+            print(f"{name:>7} modal plant alone: {alone:.2f} s/s  goal <= {BARE_GOAL[name]:g} (quiet machine)  "
+                  f"{'ok' if alone <= BARE_GOAL[name] else 'MISSED'}  (kelvin-voigt {best['kelvin-voigt', 'bare']:.2f})")
+            if "tendons" in laws:
+                print(f"{name:>7} tendon form / passive-force form, modal closed loop: "
+                      f"{best['tendons', 'loop'] / best['modal', 'loop']:.2f}")
+            print(f"{name:>7} ({time.perf_counter() - started:.0f} s)")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:] or ["exudyn", "mujoco"])

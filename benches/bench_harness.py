@@ -6,7 +6,9 @@ The plant alone is, for the linear plants (fe, modal), their bare recurrence x_{
 Gamma F_k in a Python loop (what LinearPlant.step computes, without output or checks); for
 Exudyn and MuJoCo, plant.step() with zero force (the simulator's steps with the plant's sensor
 read-out and divergence check, nothing of the harness). Best of REPEAT, to damp other load.
-BLAS on one thread, as validate runs."""
+BLAS on one thread, as validate runs. The simulators' plant alone has a goal of its own under the
+default (modal) law, BARE_GOAL seconds per simulated second on the quiet machine (issue 21;
+benches/bench_damping.py sets it against the Kelvin-Voigt law's)."""
 
 import sys
 import time
@@ -22,6 +24,7 @@ from plants.registry import PlantUnavailable, make_plant
 DURATION = 0.5
 REPEAT = 3
 GOAL = 1.10
+BARE_GOAL = {"exudyn": 4.0, "mujoco": 2.0}  # s per simulated second, plant alone
 
 
 def bare(plant, steps: int) -> float:
@@ -62,7 +65,9 @@ def main(plants: list[str]) -> None:
     with threadpool_limits(limits=1, user_api="blas"):  # as validate runs: small matrices, no thread contention
         measured = overheads(plants)
     for name, (loop, alone, ratio) in measured.items():
-        print(f"{name:>7} {loop:>18.3f} {alone:>18.3f} {ratio:>15.3f}  {'ok' if ratio <= GOAL else 'MISSED'}")
+        alone_goal = f"  plant alone goal <= {BARE_GOAL[name]:g} s/s: {'ok' if alone <= BARE_GOAL[name] else 'MISSED'}" \
+            if name in BARE_GOAL else ""
+        print(f"{name:>7} {loop:>18.3f} {alone:>18.3f} {ratio:>15.3f}  {'ok' if ratio <= GOAL else 'MISSED'}{alone_goal}")
 
 
 if __name__ == "__main__":

@@ -22,9 +22,12 @@ draws no damping force; the law's coupling between sections (D is a dense matrix
 the strain rates of the parts that deform. Frame-independent, the force needs neither the hub
 angle nor its rate.
 
-Cost: constant interpolation matrices, one (6N x 6N) product; about 15 small numpy calls per
-evaluation (the plant measures it). The Jacobian holds the velocity part G^T C G only (the
-position part is of the order of the damping force times a strain rate; modified Newton tolerates it).
+Cost: G(q) is linear in q and each element's strain rates involve only its own 8 co-ordinates,
+so the force is evaluated element-wise from one constant bilinear operator (the strain operator
+of unit co-ordinates, the elements being equal): G_e = q_e T, sigma = C (G_e q'_e), f_e = -G_e^T
+sigma_e, assembled; 10 numpy calls, 11 us at 12 elements against 28 us for the same product from
+the strain fields. The Jacobian holds the velocity part G^T C G only (the position part is of the
+order of the damping force times a strain rate; modified Newton tolerates it).
 """
 
 from __future__ import annotations
@@ -82,6 +85,18 @@ class StrainRateDamping:
             raise RuntimeError("the cable's strain rates do not determine its free co-ordinates")
         C = P.T @ D[np.ix_(free, free)] @ P
         self.C = scale[:, None] * C * scale[None, :]
+        # the element-wise force (module docstring): element e's co-ordinates 4e..4e+7, its strain
+        # rows (axial at its points, then bending), T from the strain operator of unit co-ordinates
+        p = elements * GAUSS
+        self._element_index = 4 * np.arange(elements)[:, None] + np.arange(8)
+        points = np.arange(elements)[:, None] * GAUSS + np.arange(GAUSS)
+        rows = np.concatenate([points, p + points], 1)  # (elements, 2 GAUSS)
+        unit = np.eye(n)
+        self._bilinear = np.stack([self.strain_operator(unit[i])[rows[0]][:, :8] for i in range(8)]).reshape(8, -1)
+        self._element_C = self.C[np.ix_(rows.ravel(), rows.ravel())]
+        self._assembly = np.zeros((n, elements * 8))
+        self._assembly[self._element_index.ravel(), np.arange(elements * 8)] = -1.0
+        self._shape = (elements, 2 * GAUSS, 8)
 
     def _fields(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
         return tuple((self.B @ q[self.xy_index]).reshape(2, -1, 2).transpose(0, 2, 1).reshape(4, -1))
@@ -98,19 +113,11 @@ class StrainRateDamping:
         return G
 
     def force(self, q: np.ndarray, q_t: np.ndarray) -> np.ndarray:
-        """-G^T C G q' (generalised force on every co-ordinate): three products with constant matrices."""
-        q, q_t = np.asarray(q), np.asarray(q_t)
-        p = self.B1.shape[0]
-        fields = self.B @ np.concatenate([q[self.xy_index], q_t[self.xy_index]], 1)  # (2p, 4): r', r'' x (x, y, x_t, y_t)
-        (r1x, r1y, v1x, v1y), (r2x, r2y, v2x, v2y) = fields[:p].T, fields[p:].T
-        sigma = self.C @ np.concatenate([r1x * v1x + r1y * v1y, v1x * r2y - v1y * r2x + r1x * v2y - r1y * v2x])
-        axial, bending = sigma[:p], sigma[p:]
-        weights = np.empty((2 * p, 2))  # B^T weights = the force on (X, Y), signs included
-        weights[:p, 0], weights[:p, 1] = axial * r1x + bending * r2y, axial * r1y - bending * r2x
-        weights[p:, 0], weights[p:, 1] = -bending * r1y, bending * r1x
-        f = np.empty(self.n)
-        f[self.xy_index] = -(self.B.T @ weights)
-        return f
+        """-G^T C G q' (generalised force on every co-ordinate), element by element (module docstring)."""
+        index = self._element_index
+        G = (np.asarray(q)[index] @ self._bilinear).reshape(self._shape)  # each element's G_e
+        sigma = self._element_C @ np.matmul(G, np.asarray(q_t)[index][:, :, None]).ravel()
+        return self._assembly @ np.matmul(sigma.reshape(len(G), 1, -1), G).ravel()
 
     def velocity_jacobian(self, q: np.ndarray) -> np.ndarray:
         """G^T C G: d(-f)/dq'."""

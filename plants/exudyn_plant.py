@@ -717,9 +717,11 @@ class ExudynPlant:
         if not change.any():
             return
         sd = self._mbs.systemData
-        theta = 0.0 if self._hub is None else sd.GetODE2Coordinates()[self._hub + 2]  # constant spin: the rotating frame
+        turned = self._force_acceleration  # constant spin: the model is the rotating frame
+        if self._hub is not None:
+            theta = sd.GetODE2Coordinates()[self._hub + 2]
+            turned = math.cos(theta) * turned + math.sin(theta) * self._force_acceleration_turned
         acceleration = sd.GetODE2Coordinates_tt()
-        turned = math.cos(theta) * self._force_acceleration + math.sin(theta) * self._force_acceleration_turned
         acceleration[self._beam] += turned @ change
         sd.SetODE2Coordinates_tt(acceleration, exu.ConfigurationType.Current)
 

@@ -26,14 +26,15 @@ Material damping (plants.damping, built from the chain's own prescribed-hub line
 mass matrix M, tangent stiffness K, joint springs diag(k) as the material stiffness), relative
 to the hub, so it acts in every physics step on the motion relative to the rotating frame:
 ``kelvin-voigt`` as joint damping c_j = beta k_j (implicit in Euler); ``modal`` and ``mass`` as the
-full damping matrix D in MuJoCo's passive forces, qfrc_passive -= D qvel on the beam joints, added
-at the end of mj_passive by a passive-force callback (mjcb_passive) that this module installs
-around its own stepping, inverse dynamics and mjd_transitionFD calls only (MuJoCo refuses to
-compile any model while a Python one is installed) and that acts on the models registered here
-only (explicit in Euler, as joint damping is not; the default step keeps the damped bound). A
-mj_step called on the model from outside the plant runs without it. It replaces one fixed tendon per eigenvector of D (the same force, to
-round-off): MuJoCo spends about 0.6 us per tendon and step, 24 tendons 2.3x the Kelvin-Voigt
-step at N = 24, the callback 4 us per step.
+full damping matrix D in MuJoCo's passive forces, qfrc_passive -= D qvel on the beam joints,
+added at the end of mj_passive by a passive-force callback (mjcb_passive). This module installs
+it around its own stepping, inverse-dynamics and mjd_transitionFD calls only (MuJoCo refuses to
+compile any model while a Python callback is installed), and it acts on the models registered
+here only: a mj_step called on the model from outside the plant runs undamped. Explicit in Euler
+(joint damping is implicit); the default step keeps the damped bound. It replaces one fixed
+tendon per eigenvector of D, the same force to round-off: MuJoCo spends about 0.6 us per tendon
+and step, so 24 tendons made the step 2.3 times the Kelvin-Voigt one at N = 24; the callback
+costs about 4 us per step (benches/bench_damping.py measures both).
 Without material damping there is none at all (no numerical damping either: symplectic Euler).
 
 Linearisation (the protocol's): as integrated, MuJoCo's own one-step Jacobian (mjd_transitionFD)
