@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_harness import BARE_GOAL, bare  # noqa: E402
 
 from harness.closed_loop.runner import run_closed_loop  # noqa: E402
-from harness.closed_loop.scenario import Scenario  # noqa: E402
+from harness.model.scenario import Scenario  # noqa: E402
 from plants import mujoco_plant  # noqa: E402
 from plants.registry import PlantUnavailable, make_plant  # noqa: E402
 

@@ -59,18 +59,22 @@ def _rotating_state(plant) -> tuple[np.ndarray, np.ndarray]:
     """The Exudyn plant's ANCF co-ordinates and rates seen from the rotating frame."""
     sd = plant._mbs.systemData
     q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
-    theta, rate = q[plant._hub + 2], v[plant._hub + 2]
     r = plant._q_ref + q[plant._beam]
+    if plant._hub is None:  # constant spin: the plant's model is the rotating frame
+        return r, v[plant._beam]
+    theta, rate = q[plant._hub + 2], v[plant._hub + 2]
     J = exudyn_plant._skew(r.size)
     relative = v[plant._beam] - rate * (J @ r)
     c, s = math.cos(theta), math.sin(theta)  # R(-theta) v = cos v - sin J v on every 2-vector
     return c * r - s * (J @ r), c * relative - s * (J @ relative)
 
 
-# Exudyn integrates the inertial model; the map is generalized-alpha on the rotating-frame model,
-# which differs at O(h^2). Measured (one period, mode-6 start plus a 2 N force, over the
-# perturbation's change): positions 2e-4 (modal law) to 8e-4 (Kelvin-Voigt), velocities 1.6e-3
-# to 2.8e-3; the continuous physics' exact hold misses by 10x more.
+# At constant spin Exudyn integrates the map's own rotating-frame model; what is left is Newton's
+# tolerance and, under the modal law, the strain-rate remainder held over the period (second order
+# in the 1e-2 mode-6 start). Measured (one period, mode-6 start plus a 2 N force, over the
+# perturbation's change): positions 2.6e-5 (Kelvin-Voigt) to 1.1e-4 (modal), velocities 1.1e-4 to
+# 1.3e-3 (when the plant integrated the inertial model: 2e-4 to 8e-4 and 1.6e-3 to 2.8e-3); the
+# continuous physics' exact hold misses by 8 to 700 times more.
 @pytest.mark.parametrize("model", ["modal", "kelvin-voigt"])
 def test_exudyn_linearisation_follows_its_own_step(model):
     from harness.model.scenario import Scenario, mode_shape
@@ -103,7 +107,7 @@ def test_exudyn_linearisation_follows_its_own_step(model):
                 np.linalg.norm(d_v - predicted_v) / np.linalg.norm(d_v - x_v))
 
     q_error, v_error = error(integrated[:n], integrated[n : 2 * n])
-    assert q_error < 2e-3 and v_error < 1e-2
+    assert q_error < 1e-3 and v_error < 5e-3
     q_physics, v_physics = error(physics[n:], physics[:n])
     assert q_physics > 3 * q_error and v_physics > 3 * v_error
 
