@@ -2,7 +2,6 @@
 control period from a perturbed steady state, as integrated; and the continuous physics model
 that it differs from only by the integrator."""
 
-import math
 
 import mujoco
 import numpy as np
@@ -56,17 +55,11 @@ def test_mujoco_linearisation_is_its_own_step(model):
 
 
 def _rotating_state(plant) -> tuple[np.ndarray, np.ndarray]:
-    """The Exudyn plant's ANCF co-ordinates and rates seen from the rotating frame."""
+    """The Exudyn plant's absolute ANCF co-ordinates and rates (at constant spin its model is the
+    rotating frame)."""
+    assert plant._hub is None
     sd = plant._mbs.systemData
-    q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
-    r = plant._q_ref + q[plant._beam]
-    if plant._hub is None:  # constant spin: the plant's model is the rotating frame
-        return r, v[plant._beam]
-    theta, rate = q[plant._hub + 2], v[plant._hub + 2]
-    J = exudyn_plant._skew(r.size)
-    relative = v[plant._beam] - rate * (J @ r)
-    c, s = math.cos(theta), math.sin(theta)  # R(-theta) v = cos v - sin J v on every 2-vector
-    return c * r - s * (J @ r), c * relative - s * (J @ relative)
+    return plant._q_ref + sd.GetODE2Coordinates()[plant._beam], sd.GetODE2Coordinates_t()[plant._beam]
 
 
 # At constant spin Exudyn integrates the map's own rotating-frame model; what is left is Newton's
