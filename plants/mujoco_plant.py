@@ -292,7 +292,7 @@ def linearise(model: mujoco.MjModel, omega: float) -> Linearisation:
     n = model.nv - 1
     K, C = np.empty((n, n)), np.empty((n, n))
     q0 = zero = np.zeros(n)
-    with _damped():
+    with _damped(model):
         for i in range(n):
             d = np.zeros(n)
             d[i] = _FD_EPS
@@ -321,26 +321,33 @@ def default_physics_step(control_period: float, omega_max: float, integrator: st
     return control_period / n
 
 
-_DAMPING: dict[int, np.ndarray] = {}  # MjModel address -> D on its beam joints
+_DAMPING: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # MjModel address -> (D on its beam joints, D qvel)
 
 
 def _passive(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """mjcb_passive: the registered damping matrix's force on the beam joints, none elsewhere."""
-    D = _DAMPING.get(model._address)
-    if D is not None:
-        data.qfrc_passive[1:] -= D @ data.qvel[1:]
+    """mjcb_passive: the registered damping matrix's force on the beam joints, none elsewhere
+    (MuJoCo's own products: 1.4 us less per step than numpy's)."""
+    entry = _DAMPING.get(model._address)
+    if entry is not None:
+        D, force = entry
+        mujoco.mju_mulMatVec(force, D, data.qvel[1:])
+        mujoco.mju_subFrom(data.qfrc_passive[1:], force)
 
 
 def _register_damping(model: mujoco.MjModel, D: np.ndarray) -> None:
     """Apply D in ``model``'s passive forces (within _damped) for as long as the model lives."""
     address = model._address
-    _DAMPING[address] = np.ascontiguousarray(D)
+    _DAMPING[address] = (np.ascontiguousarray(D), np.empty(len(D)))
     weakref.finalize(model, _DAMPING.pop, address, None)  # a freed address may be reused by another model
 
 
 @contextlib.contextmanager
-def _damped():
-    """The registered damping matrices in MuJoCo's passive forces for the calls inside."""
+def _damped(model: mujoco.MjModel):
+    """``model``'s registered damping matrix in MuJoCo's passive forces for the calls inside (no
+    callback for a model without one: an idle Python call per physics step costs 8 % at N = 24)."""
+    if model._address not in _DAMPING:
+        yield
+        return
     previous = mujoco.get_mjcb_passive()
     mujoco.set_mjcb_passive(_passive)
     try:
@@ -473,7 +480,7 @@ class MuJoCoPlant:
         m, d = self.model, self.data
         self._drive_hub()
         d.ctrl[1:] = u
-        with _damped():
+        with _damped(m):
             mujoco.mj_step(m, d, self.substeps)
         self._steps += 1
         # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
@@ -519,7 +526,7 @@ class MuJoCoPlant:
         data.ctrl[0] = self.spec.spin.omega  # the hub command at constant spin
         mujoco.mj_forward(m, data)
         step, inputs = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, m.nu))
-        with _damped():
+        with _damped(m):
             mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
         Phi, Gamma = hold(step, inputs[:, 1:], self.substeps)
         keep = np.arange(1, 2 * nv)  # drop the hub angle
