@@ -684,15 +684,18 @@ class ExudynPlant:
 
     def _rotating_field(self, q: np.ndarray, v: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """Nodal (w, w') pairs, interleaved, in the rotating (hub) frame, of ODE2 coordinates q
-        (..., n) and, with their rates v, the rates too (the flapwise model is the rotating frame)."""
-        theta = 0.0 if self._hub is None else q[..., self._hub + 2, None]
-        c, s = np.cos(theta), np.sin(theta)
+        (..., n) and, with their rates v, the rates too (at constant spin the model is the rotating
+        frame: the transverse components themselves)."""
         r = self._q_ref + q[..., self._beam]  # alternate position and slope vectors
+        if self._hub is None:
+            return r[..., 1::2], None if v is None else v[..., self._beam][..., 1::2]
+        theta = q[..., self._hub + 2, None]
+        c, s = np.cos(theta), np.sin(theta)
         value = -s * r[..., 0::2] + c * r[..., 1::2]
         if v is None:
             return value, None
         dr = v[..., self._beam]
-        theta_rate = 0.0 if self._hub is None else v[..., self._hub + 2, None]
+        theta_rate = v[..., self._hub + 2, None]
         return value, -s * dr[..., 0::2] + c * dr[..., 1::2] - theta_rate * (c * r[..., 0::2] + s * r[..., 1::2])
 
     def snapshot(self) -> np.ndarray:
