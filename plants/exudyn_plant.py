@@ -438,8 +438,8 @@ def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
 class ExudynPlant:
     """The beam as ``elements`` ANCF cable elements on a hub with prescribed rotation (in the frame
     turning with it at constant spin), integrated by Exudyn (generalized-alpha, spectral radius
-    0.99) at ``physics_step``; material damping by the
-    run's damping law (modal, Kelvin-Voigt or mass-proportional) on the cable's strain rates.
+    0.99) at ``physics_step``; material damping by the run's damping law (modal, Kelvin-Voigt or
+    mass-proportional) on the cable's strain rates.
 
     ``beta``: the cables' Kelvin-Voigt factor [s] under the kelvin-voigt law. See the module docstring."""
 
@@ -644,9 +644,7 @@ class ExudynPlant:
         for variable, value in zip(self._forces, values, strict=True):
             variable.SetValue(value)
         self._hold(np.array(values))
-        if self._remainder_object is not None:
-            sd = self._mbs.systemData
-            self._strain_remainder(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t())
+        self._strain_remainder()
         # SolveSteps continues the integration (state and generalized-alpha history) over
         # [startTime, endTime]; the solver's own time is startTime + index * step, so both are set.
         it = self._solver.it  # a copy: modify, then assign back
@@ -658,11 +656,15 @@ class ExudynPlant:
         check_finite(NAME, time, value[0::2], self.spec.divergence_bound)
         return self._sensor_map @ value, {"time": time}
 
-    def _strain_remainder(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Rotating frame, at the start of a control period with ODE2 coordinates q and rates v: the
-        strain-rate force less its linear part -D q' (the generic object's), held over the period."""
+    def _strain_remainder(self, q: np.ndarray | None = None, v: np.ndarray | None = None) -> None:
+        """Rotating frame, at the start of a control period with ODE2 coordinates q and rates v (by
+        default the current ones): the strain-rate force less its linear part -D q' (the generic
+        object's), held over the period."""
         if self._remainder_object is None:
             return
+        if q is None:
+            sd = self._mbs.systemData
+            q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         q, v = q[self._beam], v[self._beam]
         remainder = self._strain.force(self._q_ref + q, v) + self._damping @ v
         self._mbs.SetObjectParameter(self._remainder_object, "forceVector", self._centrifugal_force + remainder)
@@ -713,8 +715,9 @@ class ExudynPlant:
 
     def _hold(self, values: np.ndarray) -> None:
         """The force jumps to ``values`` now: so does the acceleration, M^-1 b dF in the rotating
-        frame (turned to the inertial one in a spin-up; the zero-order hold, which generalized-alpha's stored
-        start-of-step acceleration would otherwise smear over the next step)."""
+        frame, turned to the inertial one in a spin-up (the zero-order hold, which
+        generalized-alpha's stored start-of-step acceleration would otherwise smear over the next
+        step)."""
         change = values - self._held
         self._held = values
         if not change.any():
