@@ -44,7 +44,6 @@ M q'' + (C + D) q' + K q = J^T F from central differences of MuJoCo's inverse dy
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 import weakref
@@ -292,7 +291,7 @@ def linearise(model: mujoco.MjModel, omega: float) -> Linearisation:
     n = model.nv - 1
     K, C = np.empty((n, n)), np.empty((n, n))
     q0 = zero = np.zeros(n)
-    with _damped(model):
+    with _Damped(model):
         for i in range(n):
             d = np.zeros(n)
             d[i] = _FD_EPS
@@ -335,25 +334,30 @@ def _passive(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 
 
 def _register_damping(model: mujoco.MjModel, D: np.ndarray) -> None:
-    """Apply D in ``model``'s passive forces (within _damped) for as long as the model lives."""
+    """Apply D in ``model``'s passive forces (within _Damped) for as long as the model lives."""
     address = model._address
     _DAMPING[address] = (np.ascontiguousarray(D), np.empty(len(D)))
     weakref.finalize(model, _DAMPING.pop, address, None)  # a freed address may be reused by another model
 
 
-@contextlib.contextmanager
-def _damped(model: mujoco.MjModel):
-    """``model``'s registered damping matrix in MuJoCo's passive forces for the calls inside (no
-    callback for a model without one: an idle Python call per physics step costs 8 % at N = 24)."""
-    if model._address not in _DAMPING:
-        yield
-        return
-    previous = mujoco.get_mjcb_passive()
-    mujoco.set_mjcb_passive(_passive)
-    try:
-        yield
-    finally:
-        mujoco.set_mjcb_passive(previous)
+class _Damped:
+    """Context: ``model``'s registered damping matrix in MuJoCo's passive forces for the calls
+    inside; nothing for a model without one (an idle Python call per physics step costs 8 % at
+    N = 24). Reusable, and cheap enough for every control period."""
+
+    __slots__ = ("active", "previous")
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.active = model._address in _DAMPING
+
+    def __enter__(self) -> None:
+        if self.active:
+            self.previous = mujoco.get_mjcb_passive()
+            mujoco.set_mjcb_passive(_passive)
+
+    def __exit__(self, *exc) -> None:
+        if self.active:
+            mujoco.set_mjcb_passive(self.previous)
 
 
 @dataclass(frozen=True)
@@ -421,6 +425,7 @@ class MuJoCoPlant:
         self.substeps = substeps_per_period(self.name, spec.control_period, self.physics_step)
         self.model.opt.timestep = self.physics_step
         self.data = mujoco.MjData(self.model)
+        self._damped = _Damped(self.model)
         self._warning_count = self.data.warning.number  # a view: indexing it is cheap, d.warning[w] is not
         # Euler's velocity is the half-step one, v_n ~ Omega(t_n - h/2). An implicit hub damper
         # settles v_n on the mean command less h alpha, an explicit one on the mean command: so
@@ -480,7 +485,7 @@ class MuJoCoPlant:
         m, d = self.model, self.data
         self._drive_hub()
         d.ctrl[1:] = u
-        with _damped(m):
+        with self._damped:
             mujoco.mj_step(m, d, self.substeps)
         self._steps += 1
         # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
@@ -526,7 +531,7 @@ class MuJoCoPlant:
         data.ctrl[0] = self.spec.spin.omega  # the hub command at constant spin
         mujoco.mj_forward(m, data)
         step, inputs = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, m.nu))
-        with _damped(m):
+        with self._damped:
             mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
         Phi, Gamma = hold(step, inputs[:, 1:], self.substeps)
         keep = np.arange(1, 2 * nv)  # drop the hub angle
