@@ -280,3 +280,19 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
     force = tip_force_for(lambda f: _static_state(BEAM, SPIN.omega, 12, f)[-3], deflection, "exudyn")
     departure = force / linear - 1
     assert abs(departure) < 1e-3 if deflection < 0.01 else 0.02 < departure < 0.08
+
+
+@pytest.mark.crosssim
+def test_large_deflection_keeps_the_objective_modal_law_through_the_held_remainder(monkeypatch):
+    """At constant spin the modal law is D in the generic object plus the strain-rate remainder
+    (second order in the deflection) held over each control period. Released from 0.2 L, 20 ms:
+    the 25 us plant's tip is 1.4e-4 (rms over the swing) from the 5 us plant's; without the
+    remainder 3.1e-2 (D alone damps the large deflection's rotations and foreshortening)."""
+    spec = PlantSpec(spin=SPIN, damping_ratio=0.02)
+    reference = tip_history(ExudynPlant(spec, physics_step=5e-6), TipDeflection(0.2), 400)
+    swing = rms(reference - reference.mean())
+    held = tip_history(ExudynPlant(spec), TipDeflection(0.2), 400)
+    monkeypatch.setattr(ExudynPlant, "_strain_remainder", lambda self, q=None, v=None: None)
+    linear_only = tip_history(ExudynPlant(spec), TipDeflection(0.2), 400)
+    assert rms(held - reference) < 1.5e-3 * swing
+    assert rms(linear_only - reference) > 10 * rms(held - reference)

@@ -229,6 +229,25 @@ def test_matrix_laws_are_the_damping_matrix_in_the_passive_forces(model):
     np.testing.assert_allclose(measured - undamped, plant.damping, atol=1e-9 * np.abs(plant.damping).max())
 
 
+def test_passive_force_callback_is_scoped_to_the_plants_calls_and_models():
+    """The callback is installed only around the plant's own MuJoCo calls (MuJoCo will not compile a
+    model while a Python one is installed), and a model's entry goes with the model."""
+    import gc
+
+    from plants import mujoco_plant
+
+    plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02))
+    run(plant, TipLoad(10.0), 0.001)
+    assert mujoco.get_mjcb_passive() is None
+    mujoco.MjModel.from_xml_string("<mujoco/>")
+    address = plant.model._address
+    assert address in mujoco_plant._DAMPING
+    plant.close()
+    del plant
+    gc.collect()
+    assert address not in mujoco_plant._DAMPING
+
+
 def test_determinism():
     spec = spec_at(3.0)
     a, b = MuJoCoPlant(spec), MuJoCoPlant(spec)
