@@ -53,7 +53,7 @@ def tendon_plant(s: Scenario):
     model = mujoco.MjModel.from_xml_string(xml)  # not registered: no callback damping on it
     model.opt.timestep, model.opt.disableflags = plant.physics_step, plant.model.opt.disableflags
     plant.model, plant.data = model, mujoco.MjData(model)
-    plant._warning_count = plant.data.warning.number
+    plant._warning_count, plant._damped = plant.data.warning.number, mujoco_plant._Damped(model)
     return plant
 
 
