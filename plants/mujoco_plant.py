@@ -29,8 +29,9 @@ to the hub, so it acts in every physics step on the motion relative to the rotat
 full damping matrix D in MuJoCo's passive forces, qfrc_passive -= D qvel on the beam joints,
 added at the end of mj_passive by a passive-force callback (mjcb_passive). This module installs
 it around its own stepping, inverse-dynamics and mjd_transitionFD calls only (MuJoCo refuses to
-compile any model while a Python callback is installed), and it acts on the models registered
-here only: a mj_step called on the model from outside the plant runs undamped. Explicit in Euler
+compile any model while a Python callback is installed; these calls and compiles take turns
+across threads, see _MUJOCO), and it acts inside them only: a mj_step called on the model from
+outside the plant runs undamped. Explicit in Euler
 (joint damping is implicit); the default step keeps the damped bound. It replaces one fixed
 tendon per eigenvector of D, the same force to round-off: MuJoCo spends about 0.6 us per tendon
 and step, so 24 tendons made the step 2.3 times the Kelvin-Voigt one at N = 24; the callback
@@ -46,7 +47,7 @@ from __future__ import annotations
 
 import functools
 import math
-import weakref
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -264,12 +265,15 @@ def _set_relative_state(data: mujoco.MjData, qpos: np.ndarray, qvel: np.ndarray,
 
 
 def _beam_forces(
-    model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, qvel: np.ndarray, omega: float
+    model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, qvel: np.ndarray, omega: float, calls=None
 ) -> np.ndarray:
     """Generalised force the beam joints need for zero acceleration with the hub at omega:
-    MuJoCo's inverse dynamics (bias - passive) on the beam rows."""
+    MuJoCo's inverse dynamics (bias - passive) on the beam rows; ``calls`` a _Calls (default:
+    no passive damping matrix: build's linearisation is the undamped chain's, and statics have
+    no velocity)."""
     _set_relative_state(data, qpos, qvel, omega)
-    mujoco.mj_inverse(model, data)
+    with calls or _UNDAMPED:
+        mujoco.mj_inverse(model, data)
     return data.qfrc_inverse[1:].copy()
 
 
@@ -283,22 +287,22 @@ class Linearisation:
     hub_inertia: float  # hub-axis inertia of hub + armature + straight beam [kg m^2]
 
 
-def linearise(model: mujoco.MjModel, omega: float) -> Linearisation:
+def linearise(model: mujoco.MjModel, omega: float, calls=None) -> Linearisation:
     """Central differences of MuJoCo's inverse dynamics about the straight beam at rest relative
-    to the hub at omega. The hub speed is prescribed (its row and column dropped), so the
-    hub-drive settings do not enter."""
+    to the hub at omega (through ``calls``, see _beam_forces). The hub speed is prescribed (its
+    row and column dropped), so the hub-drive settings do not enter."""
     data = mujoco.MjData(model)
     n = model.nv - 1
     K, C = np.empty((n, n)), np.empty((n, n))
     q0 = zero = np.zeros(n)
-    with _Damped(model):
-        for i in range(n):
-            d = np.zeros(n)
-            d[i] = _FD_EPS
-            K[:, i] = _beam_forces(model, data, q0 + d, zero, omega) - _beam_forces(model, data, q0 - d, zero, omega)
-            C[:, i] = _beam_forces(model, data, q0, d, omega) - _beam_forces(model, data, q0, -d, omega)
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = _FD_EPS
+        K[:, i] = _beam_forces(model, data, q0 + d, zero, omega, calls) - _beam_forces(model, data, q0 - d, zero, omega, calls)
+        C[:, i] = _beam_forces(model, data, q0, d, omega, calls) - _beam_forces(model, data, q0, -d, omega, calls)
     _set_relative_state(data, q0, zero, omega)
-    mujoco.mj_forward(model, data)
+    with _UNDAMPED:
+        mujoco.mj_forward(model, data)
     full = np.empty((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
     return Linearisation(full[1:, 1:], C / (2 * _FD_EPS), K / (2 * _FD_EPS), float(full[0, 0]))
@@ -320,44 +324,56 @@ def default_physics_step(control_period: float, omega_max: float, integrator: st
     return control_period / n
 
 
-_DAMPING: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # MjModel address -> (D on its beam joints, D qvel)
+_current = threading.local()  # .entry: (D on the beam joints, D qvel) of the thread's damped call, or None
 
 
 def _passive(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """mjcb_passive: the registered damping matrix's force on the beam joints, none elsewhere
-    (MuJoCo's own products: 1.4 us less per step than numpy's)."""
-    entry = _DAMPING.get(model._address)
+    """mjcb_passive: the damping matrix of the calling thread's damped call (MuJoCo calls it in
+    the thread that steps) on the beam joints, none elsewhere (MuJoCo's own products: 1.4 us less
+    per step than numpy's). Read per thread, not per model address: a freed model's address is
+    reused by the next one, and its finaliser may run after that one is made."""
+    entry = getattr(_current, "entry", None)
     if entry is not None:
         D, force = entry
         mujoco.mju_mulMatVec(force, D, data.qvel[1:])
         mujoco.mju_subFrom(data.qfrc_passive[1:], force)
 
 
-def _register_damping(model: mujoco.MjModel, D: np.ndarray) -> None:
-    """Apply D in ``model``'s passive forces (within _Damped) for as long as the model lives."""
-    address = model._address
-    _DAMPING[address] = (np.ascontiguousarray(D), np.empty(len(D)))
-    weakref.finalize(model, _DAMPING.pop, address, None)  # a freed address may be reused by another model
+# mjcb_passive is one per process, and a multi-threaded Dask worker steps several plants at once.
+# Measured: with the callback installed while another thread builds a plant (compile, then its
+# linearisation's inverse dynamics), a damped run in a third thread drifts by 1e-4 of its tip
+# history, although every call saw its own data and the counts of installs balanced. So this
+# module's MuJoCo calls that run mj_passive, and its compiles (MuJoCo refuses to compile while a
+# Python callback is installed), take turns in the process: one at a time, the callback installed
+# for a damped call only and removed before the next.
+_MUJOCO = threading.Lock()
 
 
-class _Damped:
-    """Context: ``model``'s registered damping matrix in MuJoCo's passive forces for the calls
-    inside; nothing for a model without one (an idle Python call per physics step costs 8 % at
-    N = 24). Reusable, and cheap enough for every control period."""
+class _Calls:
+    """Context for MuJoCo calls that run mj_passive (step, forward, inverse, transition
+    derivatives), one at a time in the process (_MUJOCO): with ``passive`` (a damping matrix on the beam joints) in the
+    passive forces, or none (then no idle Python call per physics step either: 8 % at N = 24).
+    Never nested. Reusable, and cheap enough for every control period."""
 
-    __slots__ = ("active", "previous")
+    __slots__ = ("entry",)
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.active = model._address in _DAMPING
+    def __init__(self, passive: np.ndarray | None = None) -> None:
+        self.entry = None if passive is None else (np.ascontiguousarray(passive), np.empty(len(passive)))
 
     def __enter__(self) -> None:
-        if self.active:
-            self.previous = mujoco.get_mjcb_passive()
+        _MUJOCO.acquire()
+        if self.entry is not None:
+            _current.entry = self.entry
             mujoco.set_mjcb_passive(_passive)
 
     def __exit__(self, *exc) -> None:
-        if self.active:
-            mujoco.set_mjcb_passive(self.previous)
+        if self.entry is not None:
+            mujoco.set_mjcb_passive(None)
+            _current.entry = None
+        _MUJOCO.release()
+
+
+_UNDAMPED = _Calls()
 
 
 @dataclass(frozen=True)
@@ -369,20 +385,22 @@ class ChainModel:
     linearisation: Linearisation  # material damping included in C
     damping: np.ndarray  # D of the spec's damping law in the beam joints [N m s]
     explicit_ratio: float  # modal ratio of the explicitly integrated (passive-force) damping on the top mode
+    passive: np.ndarray | None  # D where it acts in the passive forces (a matrix law); None: joint damping or none
 
 
 def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = DEFAULT_INTEGRATOR) -> ChainModel:
     if integrator not in INTEGRATORS:
         raise InputError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     chain = Chain.rfe(spec, segments)
-    model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator))
+    with _MUJOCO:
+        model = mujoco.MjModel.from_xml_string(_mjcf(spec, chain, integrator))
     lin = linearise(model, spec.spin.omega)
     D = damping_matrix(spec.damping_model, spec.damping_ratio, lin.M, lin.K, np.diag(chain.stiffness))
-    explicit = 0.0
+    explicit, passive = 0.0, None
     if spec.damping_model == "kelvin-voigt":
         model.dof_damping[1:] = np.diag(D)  # diagonal: beta k_j
     elif D.any():
-        _register_damping(model, D)
+        passive = D
         omega, phi = undamped_modes(lin)
         explicit = float(phi[:, -1] @ D @ phi[:, -1] / (2 * omega[-1]))
     if not model.dof_damping[1:].any():
@@ -390,7 +408,7 @@ def build(spec: PlantSpec, segments: int = DEFAULT_SEGMENTS, integrator: str = D
         # Euler's implicit-damping factorisation of M + h D saves 20 % (N = 24) to 33 % (N = 48).
         model.opt.disableflags |= _EULERDAMP
     damped = Linearisation(lin.M, lin.C + D, lin.K, lin.hub_inertia)
-    return ChainModel(chain, model, damped, D, explicit)
+    return ChainModel(chain, model, damped, D, explicit, passive)
 
 
 class MuJoCoPlant:
@@ -425,7 +443,7 @@ class MuJoCoPlant:
         self.substeps = substeps_per_period(self.name, spec.control_period, self.physics_step)
         self.model.opt.timestep = self.physics_step
         self.data = mujoco.MjData(self.model)
-        self._damped = _Damped(self.model)
+        self._calls = _Calls(built.passive)
         self._warning_count = self.data.warning.number  # a view: indexing it is cheap, d.warning[w] is not
         # Euler's velocity is the half-step one, v_n ~ Omega(t_n - h/2). An implicit hub damper
         # settles v_n on the mean command less h alpha, an explicit one on the mean command: so
@@ -471,7 +489,8 @@ class MuJoCoPlant:
             raise InputError(f"unknown initial condition {initial!r}")
         _set_relative_state(d, qpos, qvel, omega0)
         self._drive_hub()
-        mujoco.mj_forward(m, d)
+        with self._calls:
+            mujoco.mj_forward(m, d)
         # MuJoCo prints, and writes MUJOCO_LOG.TXT, only on a warning's first occurrence:
         # counting each once here keeps the log out of the working directory; _check sees > 1.
         self._warning_count[_BAD_STATE] = 1
@@ -485,7 +504,7 @@ class MuJoCoPlant:
         m, d = self.model, self.data
         self._drive_hub()
         d.ctrl[1:] = u
-        with self._damped:
+        with self._calls:
             mujoco.mj_step(m, d, self.substeps)
         self._steps += 1
         # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
@@ -529,9 +548,9 @@ class MuJoCoPlant:
         data = mujoco.MjData(m)
         _set_relative_state(data, np.zeros(nv - 1), np.zeros(nv - 1), self.spec.spin.omega)
         data.ctrl[0] = self.spec.spin.omega  # the hub command at constant spin
-        mujoco.mj_forward(m, data)
         step, inputs = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, m.nu))
-        with self._damped:
+        with self._calls:
+            mujoco.mj_forward(m, data)
             mujoco.mjd_transitionFD(m, data, _STEP_EPS, True, step, inputs, None, None)
         Phi, Gamma = hold(step, inputs[:, 1:], self.substeps)
         keep = np.arange(1, 2 * nv)  # drop the hub angle

@@ -219,33 +219,68 @@ def test_kelvin_voigt_damping_matched_on_mode_one():
 @pytest.mark.parametrize("model", ["modal", "mass"])
 def test_matrix_laws_are_the_damping_matrix_in_the_passive_forces(model):
     """The modal and mass laws: MuJoCo's passive forces carry -D qvel exactly (its own inverse
-    dynamics, differenced), through the passive-force callback, on this plant's model only."""
+    dynamics, differenced), through the passive-force callback, inside the plant's own calls only."""
     from plants.mujoco_plant import linearise
 
     plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02, damping_model=model))
     assert plant.model.ntendon == 0 and np.all(plant.model.dof_damping[1:] == 0.0)
-    measured = linearise(plant.model, plant.spec.spin.omega).C
+    measured = linearise(plant.model, plant.spec.spin.omega, plant._calls).C
     undamped = linearise(MuJoCoPlant(spec_at(3.0)).model, plant.spec.spin.omega).C
     np.testing.assert_allclose(measured - undamped, plant.damping, atol=1e-9 * np.abs(plant.damping).max())
 
 
-def test_passive_force_callback_is_scoped_to_the_plants_calls_and_models():
+def test_passive_force_callback_is_scoped_to_the_plants_calls():
     """The callback is installed only around the plant's own MuJoCo calls (MuJoCo will not compile a
-    model while a Python one is installed), and a model's entry goes with the model."""
-    import gc
-
-    from plants import mujoco_plant
-
+    model while a Python one is installed), and it damps only inside them: the same model stepped
+    outside the plant runs undamped."""
     plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02))
     run(plant, TipLoad(10.0), 0.001)
     assert mujoco.get_mjcb_passive() is None
     mujoco.MjModel.from_xml_string("<mujoco/>")
-    address = plant.model._address
-    assert address in mujoco_plant._DAMPING
-    plant.close()
-    del plant
-    gc.collect()
-    assert address not in mujoco_plant._DAMPING
+    state = plant.data.qvel.copy()
+    inside, outside = mujoco.MjData(plant.model), mujoco.MjData(plant.model)
+    for data in (inside, outside):
+        data.qvel[:] = state
+    with plant._calls:
+        mujoco.mj_forward(plant.model, inside)
+    mujoco.mj_forward(plant.model, outside)
+    np.testing.assert_allclose(inside.qfrc_passive[1:] - outside.qfrc_passive[1:], -plant.damping @ state[1:], rtol=1e-12,
+                               atol=1e-12 * np.abs(plant.damping @ state[1:]).max())
+
+
+def test_damped_plants_in_threads_give_their_serial_runs():
+    """A multi-threaded Dask worker steps several damped plants at once and builds others: the
+    process-wide callback stays installed while any of them steps (one thread leaving must not
+    uninstall it under another's mj_step: that run would go undamped), and each build waits for
+    the steps to end (MuJoCo compiles no model while a Python callback is installed)."""
+    import threading
+
+    spec = spec_at(3.0, damping_ratio=0.02)
+    serial = run(MuJoCoPlant(spec), TipLoad(10.0), 0.01)
+    results, errors = [], []
+
+    def stepping() -> None:
+        try:
+            results.append(run(MuJoCoPlant(spec), TipLoad(10.0), 0.01))
+        except Exception as error:  # noqa: BLE001 - reported below
+            errors.append(error)
+
+    def building() -> None:
+        try:
+            for _ in range(3):
+                MuJoCoPlant(spec)
+        except Exception as error:  # noqa: BLE001
+            errors.append(error)
+
+    threads = [threading.Thread(target=stepping) for _ in range(3)] + [threading.Thread(target=building)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(results) == 3
+    for result in results:
+        np.testing.assert_array_equal(result, serial)
+    assert mujoco.get_mjcb_passive() is None
 
 
 def test_determinism():
