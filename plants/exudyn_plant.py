@@ -96,6 +96,8 @@ from plants.protocol import (
     substeps_per_period,
     tip_force_for,
 )
+from plants.paper_data import PAPER_MODES
+from plants.registry import PLANTS
 
 NAME = "exudyn"
 DEFAULT_ELEMENTS = 12  # ANCF cable elements
@@ -130,9 +132,9 @@ def _settings() -> exu.SimulationSettings:
 
 
 def _require_constant_flapwise(spec: PlantSpec) -> None:
-    if spec.beam.plane == "flapwise" and not spec.spin.constant:
-        raise InputError("the exudyn plant's flapwise model is written in the frame rotating at a constant rate, so it "
-                         "cannot follow a spin-up; run it on the fe or mujoco plant")
+    refusal = PLANTS[NAME].refusal(not spec.spin.constant, spec.beam.plane)
+    if refusal:
+        raise InputError(refusal)
 
 
 def _node_x(beam: Beam, elements: int) -> np.ndarray:
@@ -387,7 +389,7 @@ def _linear(spec: PlantSpec, elements: int, physics_step: float, substeps: int) 
     return protocol.Linearisation(Phi=Phi, Gamma=Gamma, C=C, A=A, B=B, C_physics=C_physics), step
 
 
-def modes(spec: PlantSpec, count: int = 6, *, elements: int = DEFAULT_ELEMENTS, physics_step: float | None = None) -> dict:
+def modes(spec: PlantSpec, count: int = PAPER_MODES, *, elements: int = DEFAULT_ELEMENTS, physics_step: float | None = None) -> dict:
     """In-plane modes from Exudyn's eigen solver, linearised about the stretched state at
     spec.spin.omega in the rotating frame (Coriolis and -Omega^2 M included, complex modes).
     Bending and axial modes are told apart by their shapes, not by index.
@@ -735,6 +737,13 @@ class ExudynPlant:
         """About the spinning steady state, rotating frame (see the module docstring): state
         [q; v; a] of the free ANCF co-ordinates as integrated, [q'; q] as physics."""
         return _linear(self.spec, self.elements, self.physics_step, self._substeps)[0]
+
+    def physics_mass(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mass matrix of linearise()'s physics co-ordinates (the free ANCF ones: x, y, x', y' per
+        node, x along the beam) and its axial part."""
+        free = _free(self.elements)
+        mass = _mass_matrix(self.spec.beam, self.elements)[np.ix_(free, free)]
+        return mass, protocol.masked(mass, np.flatnonzero(free % 2 == 0))
 
     def close(self) -> None:
         self._solver = None

@@ -31,6 +31,7 @@ from plants.protocol import (
     TipDeflection,
     TipLoad,
     check_finite,
+    masked,
     mode_table,
 )
 from plants.registry import PLANTS
@@ -130,6 +131,10 @@ class FEPlant(LinearPlant):
     def linearise(self) -> Linearisation:
         """At the final spin rate; the spin-up path steps a time-varying model, so not exact."""
         return replace(super().linearise(), exact=self.spec.spin.constant)
+
+    def physics_mass(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mass matrix of linearise()'s physics co-ordinates (the FE DOFs) and its axial part."""
+        return self.fe.M, masked(self.fe.M, self.fe.u_dofs)
 
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         if self.spec.spin.constant:
@@ -274,6 +279,11 @@ class ModalPlant(LinearPlant):
             return np.concatenate([np.zeros(m), M_shapes.T @ _shape_to_dofs(fe, spec.layout.field_x, shape)])
 
         super().__init__("modal", spec, self.model.A, load, self.model.C, field, from_field)
+
+    def physics_mass(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mass matrix of linearise()'s physics co-ordinates (the modal ones) and its axial part."""
+        fe, shapes = self.model.fe, self.model.shapes
+        return shapes.T @ fe.M @ shapes, shapes.T @ masked(fe.M, fe.u_dofs) @ shapes
 
 
 def fe_modes(spec: PlantSpec, count: int = PAPER_MODES, *, elements: int = FE_PLANT_ELEMENTS, axial: bool = True) -> dict:

@@ -57,6 +57,8 @@ from scipy import linalg
 from plants import hermite, protocol
 from plants.beam import MAX_SEGMENTS, Beam, InputError, require_positive
 from plants.damping import damping_matrix
+from plants.paper_data import PAPER_MODES
+from plants.registry import PLANTS
 from plants.linearisation import hold, mode_damping, second_order
 from plants.protocol import (
     Impulse,
@@ -81,13 +83,7 @@ J_HUB = 1e6  # kg m^2: hub armature, a flywheel against the beam's reaction torq
 _EULERDAMP = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
 STEP_MARGIN = 0.9  # default physics step keeps omega_max * h at 90 % of the stability bound
 
-INTEGRATORS = {
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
-}
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in PLANTS["mujoco"].integrators}
 # Largest omega*h on the imaginary axis: joint stiffness is explicit in all but "discrete".
 STABILITY_BOUND = {
     "Euler": 2.0,
@@ -534,6 +530,11 @@ class MuJoCoPlant:
             slope_rate=np.where(inside, phi_rate[..., body], 0.0),
         )
 
+    def physics_mass(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mass matrix of linearise()'s physics co-ordinates (the hinge angles) and its axial part:
+        none, the chain is inextensible."""
+        return self.linearisation.M, np.zeros_like(self.linearisation.M)
+
     def linearise(self) -> protocol.Linearisation:
         """About the spinning steady state: as integrated (MuJoCo's one-step Jacobian, composed
         over the substeps with the force held; state [beam qpos; hub and beam qvel], the hub
@@ -636,7 +637,7 @@ class MuJoCoPlant:
         return linalg.solve(self.linearisation.M, self._transverse_row(x) * impulse, assume_a="pos")
 
 
-def modes(spec: PlantSpec, count: int = 6, *, segments: int = DEFAULT_SEGMENTS, **plant_options) -> dict:
+def modes(spec: PlantSpec, count: int = PAPER_MODES, *, segments: int = DEFAULT_SEGMENTS, **plant_options) -> dict:
     """Bending frequencies of the chain from MuJoCo's prescribed-hub linearisation at
     spec.spin.omega: lambda = omega_k / sqrt(EI/(rho A L^4)), ascending; inextensible, so no
     axial modes. "zeta": each mode's damping ratio in the continuous physics (the spec's damping

@@ -200,6 +200,13 @@ def mode_table(lam: np.ndarray, axial_lam: np.ndarray, scale: float, zeta: np.nd
     return table
 
 
+def masked(mass: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``mass`` on ``rows`` (and their columns) only: the part of a mass matrix on those co-ordinates."""
+    keep = np.zeros(mass.shape[0], bool)
+    keep[rows] = True
+    return mass * np.outer(keep, keep)
+
+
 @runtime_checkable
 class Plant(Protocol):
     name: str
@@ -215,6 +222,8 @@ class Plant(Protocol):
     def nodal_fields(self, snapshots: np.ndarray) -> NodalField: ...
 
     def linearise(self) -> Linearisation: ...
+
+    def physics_mass(self) -> tuple[np.ndarray, np.ndarray]: ...  # of linearise()'s q, and its axial part
 
     def close(self) -> None: ...
 

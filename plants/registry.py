@@ -41,11 +41,10 @@ PLANTS = {
                        spin_up_planes=PLANES,
                        spin_up_refusal="the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
                                        "run the spin-up on the fe, exudyn or mujoco plant"),
-    # plants.exudyn_plant._require_constant_flapwise says the same words (the plant's own check)
     "exudyn": PlantInfo("plants.exudyn_plant", "ExudynPlant", "modes", spin_up_planes=("flapwise",),
                         spin_up_refusal="the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
                                         "so it cannot follow a spin-up; run it on the fe or mujoco plant"),
-    # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums (tests/test_mujoco_plant.py holds them equal)
+    # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums
     "mujoco": PlantInfo("plants.mujoco_plant", "MuJoCoPlant", "modes", mesh="segments", mesh_limit=MAX_SEGMENTS, axial=False,
                         integrators=("Euler", "implicitfast", "implicit", "RK4", "discrete")),
 }

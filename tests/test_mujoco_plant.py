@@ -325,8 +325,10 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
 
 
 def test_registry_names_the_integrators():
-    """The study check reads the integrator names from the registry (no MuJoCo import): the same as the plant's."""
+    """The study check reads the integrator names from the registry (no MuJoCo import); the plant
+    maps each to a distinct MuJoCo integrator, and every MuJoCo integrator has its name."""
     from plants.mujoco_plant import INTEGRATORS
     from plants.registry import PLANTS
 
-    assert PLANTS["mujoco"].integrators == tuple(INTEGRATORS)
+    assert tuple(INTEGRATORS) == PLANTS["mujoco"].integrators
+    assert sorted(int(v) for v in INTEGRATORS.values()) == sorted(int(v) for v in mujoco.mjtIntegrator.__members__.values())

@@ -23,28 +23,7 @@ class Coordinates:
 
 def coordinates(plant: Plant) -> Coordinates:
     """The plant's physics co-ordinates q (its linearisation's state is [q'; q])."""
-    if plant.name == "fe":
-        fe = plant.fe
-        return Coordinates(fe.M, _masked(fe.M, fe.u_dofs))
-    if plant.name == "modal":
-        fe, shapes = plant.model.fe, plant.model.shapes
-        return Coordinates(shapes.T @ fe.M @ shapes, shapes.T @ _masked(fe.M, fe.u_dofs) @ shapes)
-    if plant.name == "exudyn":
-        from plants import exudyn_plant
-
-        free = exudyn_plant._free(plant.elements)
-        mass = exudyn_plant._mass_matrix(plant.spec.beam, plant.elements)[np.ix_(free, free)]
-        return Coordinates(mass, _masked(mass, np.flatnonzero(free % 2 == 0)))  # (x, y, x', y') per node: x along the beam
-    if plant.name == "mujoco":
-        mass = plant.linearisation.M  # hinge angles: inextensible, no axial motion
-        return Coordinates(mass, np.zeros_like(mass))
-    raise ValueError(f"no Campbell co-ordinates for the {plant.name} plant")
-
-
-def _masked(mass: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    keep = np.zeros(mass.shape[0], bool)
-    keep[rows] = True
-    return mass * np.outer(keep, keep)
+    return Coordinates(*plant.physics_mass())
 
 
 @dataclass(frozen=True)
