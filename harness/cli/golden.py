@@ -61,11 +61,20 @@ def regenerate(plants: list[str] | None) -> int:
     return 0
 
 
+def _kernel_runs(kernel: str) -> bool:
+    """Whether this CPU runs the OpenBLAS kernel: one without AVX-512 dies on SkylakeX's (SIGILL)."""
+    probe = [sys.executable, "-c", "import numpy; numpy.linalg.eigvals(numpy.random.default_rng(0).random((40, 40)))"]
+    return subprocess.run(probe, env=dict(os.environ, OPENBLAS_CORETYPE=kernel), capture_output=True).returncode == 0
+
+
 def measure(plants: list[str] | None) -> int:
     """validate --quick in a fresh process per (kernel, threads): OpenBLAS reads both when it loads."""
     from harness.output.provenance import provenance
 
-    environments = [(kernel, threads) for kernel in KERNELS for threads in THREADS]
+    runnable = [k for k in KERNELS if _kernel_runs(k)]
+    for kernel in sorted(set(KERNELS) - set(runnable), key=KERNELS.index):
+        print(f"OPENBLAS_CORETYPE={kernel}: this CPU cannot run it (illegal instruction); left out", file=sys.stderr)
+    environments = [(kernel, threads) for kernel in runnable for threads in THREADS]
     samples = {}
     if GOLDEN.exists() and not plants:  # the stored reference is one more sample: its values must lie inside the spread too
         samples["the golden file"] = json.loads(GOLDEN.read_text())
