@@ -22,6 +22,9 @@ from harness.validation.golden import GOLDEN, KERNELS, SPREAD, THREADS, compare,
 from plants.beam import InputError
 from plants.registry import PLANTS
 
+# what an interrupt leaves, wherever it lands (the harness's handler says it)
+INTERRUPTED = f"{GOLDEN} is unchanged"
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plants", nargs="+", default=None, help="plants to include (default: validate's)")
@@ -47,7 +50,7 @@ def regenerate(plants: list[str] | None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         payload, _, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)
     if payload["interrupted"]:
-        print(f"python -m harness golden: interrupted by {stops.name()}; {GOLDEN} is unchanged", file=sys.stderr)
+        print(f"python -m harness golden: interrupted by {stops.name()}; {INTERRUPTED}", file=sys.stderr)
         return stops.status()
     if payload["unavailable"]:
         print("refusing to write golden values with plants unavailable: " + ", ".join(payload["unavailable"]))
