@@ -12,7 +12,7 @@ import exudyn as exu
 import numpy as np
 
 from plants.beam import Beam
-from plants.exudyn_plant import ExudynPlant, modes
+from plants.exudyn import ExudynPlant, modes
 from plants.protocol import Impulse, PlantSpec, TipLoad
 
 DURATION = 0.2  # s simulated per timing

@@ -9,7 +9,7 @@ import time
 import numpy as np
 from timing import best_of
 
-from plants import exudyn_plant
+from plants.exudyn import analysis, model
 from plants.protocol import PlantSpec, TipLoad
 from plants.registry import make_plant
 
@@ -18,7 +18,7 @@ STEPS = 1000
 
 
 def clear_caches() -> None:
-    for value in vars(exudyn_plant).values():
+    for value in (*vars(model).values(), *vars(analysis).values()):
         if isinstance(value, functools._lru_cache_wrapper):
             value.cache_clear()
 

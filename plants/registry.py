@@ -41,7 +41,7 @@ PLANTS = {
                        spin_up_planes=PLANES,
                        spin_up_refusal="the modal plant holds the modes of one spin rate, so it cannot follow a spin-up; "
                                        "run the spin-up on the fe, exudyn or mujoco plant"),
-    "exudyn": PlantInfo("plants.exudyn_plant", "ExudynPlant", "modes", spin_up_planes=("flapwise",),
+    "exudyn": PlantInfo("plants.exudyn", "ExudynPlant", "modes", spin_up_planes=("flapwise",),
                         spin_up_refusal="the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
                                         "so it cannot follow a spin-up; run it on the fe or mujoco plant"),
     # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums

@@ -90,25 +90,25 @@ def test_bad_law_and_ratio_are_refused():
         PlantSpec(damping_model="viscous")
 
 
-@pytest.mark.parametrize("model", ["modal", "mass"])
-def test_strain_rate_damping_is_the_law_in_the_linearisation_and_zero_for_any_rigid_motion(model):
+@pytest.mark.parametrize("law_name", ["modal", "mass"])
+def test_strain_rate_damping_is_the_law_in_the_linearisation_and_zero_for_any_rigid_motion(law_name):
     """plants/damping_strain.py on Exudyn's cable: G0^T C G0 = D on the free co-ordinates, no force
     for a rigid rotation plus translation of a deformed beam (in any frame), and the force is
     -G^T C G q' (its velocity Jacobian)."""
-    from plants import exudyn_plant as ex
+    from plants.exudyn import analysis, model
     from plants.damping_strain import StrainRateDamping
 
     beam, elements = Beam(length=0.6, hub_radius=0.15), 6
     omega = 4 * beam.frequency_scale
-    _, D = ex._law(beam, omega, elements, model, 0.02)
-    steady = ex._static_state(beam, omega, elements, 0.0)
-    law = StrainRateDamping(D, steady, elements, beam.length, ex.CLAMP)
-    free = ex._free(elements)
+    _, D = analysis._law(beam, omega, elements, law_name, 0.02)
+    steady = model._static_state(beam, omega, elements, 0.0)
+    law = StrainRateDamping(D, steady, elements, beam.length, model.CLAMP)
+    free = analysis._free(elements)
     G0 = law.strain_operator(steady)[:, free]
     assert np.allclose(G0.T @ law.C @ G0, D[np.ix_(free, free)], rtol=0, atol=1e-12 * np.abs(D).max())
     rng = np.random.default_rng(1)
     q = steady + 0.1 * rng.standard_normal(steady.size)  # a large deformation
-    rigid = 7.0 * ex._skew(q.size) @ q + np.tile([0.4, -0.3, 0.0, 0.0], elements + 1)
+    rigid = 7.0 * model._skew(q.size) @ q + np.tile([0.4, -0.3, 0.0, 0.0], elements + 1)
     scale = np.abs(law.force(q, rng.standard_normal(q.size))).max()
     assert np.abs(law.force(q, rigid)).max() < 1e-12 * scale
     rate = rng.standard_normal(q.size)

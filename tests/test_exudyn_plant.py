@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("exudyn")  # the registry reports the plant unavailable; its tests skip cleanly
 
 from plants.beam import Beam, InputError, Spin  # noqa: E402
-from plants.exudyn_plant import ExudynPlant, kelvin_voigt_beta, modes  # noqa: E402
+from plants.exudyn import ExudynPlant, kelvin_voigt_beta, modes  # noqa: E402
 from plants.fe_model import natural_frequencies  # noqa: E402
 from plants.fe_plant import FEPlant  # noqa: E402
 from plants.protocol import Impulse, ModalDisplacement, PlantDiverged, PlantSpec, TipDeflection, TipLoad, nodal_field  # noqa: E402
@@ -270,7 +270,7 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
     1 mm (0.05 %) and departs from it by 4 % at 20 % of the length: geometric stiffening, which
     the linear plant lacks (the amplitude studies rest on this difference)."""
     from plants.protocol import tip_force_for
-    from plants.exudyn_plant import _static_state
+    from plants.exudyn.model import _static_state
 
     spec = PlantSpec(spin=SPIN)
     y, _ = ExudynPlant(spec).reset(TipDeflection(deflection))

@@ -9,7 +9,7 @@ import pytest
 from scipy import linalg
 
 from controllers.design import PLANT_MODES
-from plants import exudyn_plant
+from plants.exudyn import ExudynPlant, analysis, model
 from plants.linearisation import GeneralizedAlpha, generalized_alpha, hold, physics_period
 from plants.mujoco_plant import MuJoCoPlant, _set_relative_state
 from plants.protocol import ModalDisplacement, PlantSpec, TipLoad
@@ -29,11 +29,11 @@ def test_linear_plants_are_their_own_exact_linearisation(name):
     np.testing.assert_allclose(plant.state, lin.Phi @ x0 + lin.Gamma[:, 0] * 3.0, rtol=0, atol=1e-15 * np.abs(x0).max())
 
 
-@pytest.mark.parametrize("model", ["modal", "kelvin-voigt"])
-def test_mujoco_linearisation_is_its_own_step(model):
+@pytest.mark.parametrize("law", ["modal", "kelvin-voigt"])
+def test_mujoco_linearisation_is_its_own_step(law):
     """MuJoCo's one-step Jacobian composed over the substeps reproduces one control period of the
     plant from a perturbed state with a force, to finite-difference accuracy (measured 3e-8)."""
-    spec = PlantSpec(damping_ratio=0.02, damping_model=model)
+    spec = PlantSpec(damping_ratio=0.02, damping_model=law)
     plant = MuJoCoPlant(spec)
     lin = plant.linearise()
     n = plant.model.nv - 1
@@ -68,18 +68,18 @@ def _rotating_state(plant) -> tuple[np.ndarray, np.ndarray]:
 # perturbation's change): positions 2.6e-5 (Kelvin-Voigt) to 1.1e-4 (modal), velocities 1.1e-4 to
 # 1.3e-3 (when the plant integrated the inertial model: 2e-4 to 8e-4 and 1.6e-3 to 2.8e-3); the
 # continuous physics' exact hold misses by 8 to 700 times more.
-@pytest.mark.parametrize("model", ["modal", "kelvin-voigt"])
-def test_exudyn_linearisation_follows_its_own_step(model):
+@pytest.mark.parametrize("law", ["modal", "kelvin-voigt"])
+def test_exudyn_linearisation_follows_its_own_step(law):
     from harness.model.scenario import Scenario, mode_shape
 
-    spec = PlantSpec(damping_ratio=0.02, damping_model=model)
-    free = exudyn_plant._free(exudyn_plant.DEFAULT_ELEMENTS)
+    spec = PlantSpec(damping_ratio=0.02, damping_model=law)
+    free = analysis._free(model.DEFAULT_ELEMENTS)
     n = free.size
     nominal = Scenario()
     shape = 1e-2 * mode_shape(nominal.design_beam(), nominal.design_spin(), 6, nominal.layout(), PLANT_MODES)
     states = []
     for initial, force in ((ModalDisplacement(6, 0 * shape), 0.0), (ModalDisplacement(6, shape), 2.0)):
-        plant = exudyn_plant.ExudynPlant(spec)
+        plant = ExudynPlant(spec)
         plant.reset(initial)
         start = _rotating_state(plant)
         plant.step(np.array([force]))
@@ -106,9 +106,9 @@ def test_exudyn_linearisation_follows_its_own_step(model):
 
 
 def test_exudyn_map_uses_the_solvers_own_generalized_alpha_parameters():
-    plant = exudyn_plant.ExudynPlant(SPEC)
+    plant = ExudynPlant(SPEC)
     plant.reset(TipLoad())
-    p = GeneralizedAlpha.from_spectral_radius(exudyn_plant.SPECTRAL_RADIUS)
+    p = GeneralizedAlpha.from_spectral_radius(model.SPECTRAL_RADIUS)
     solver = plant._solver
     assert (solver.alphaM, solver.alphaF, solver.newmarkBeta, solver.newmarkGamma) == pytest.approx(
         (p.alpha_m, p.alpha_f, p.beta, p.gamma), rel=1e-12)

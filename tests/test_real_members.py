@@ -138,11 +138,12 @@ def test_bir_tip_mass_every_plant(capsys):
     one) within 1 % (measured: FE 0.034 %, Exudyn 0.041 % (both the table's rounding), MuJoCo +0.02 %
     to +0.38 % (mode 2 at 12 rad/s), always above: the chain's 1/N^2 stiffening, which the tip mass's
     tension raises). Prints the table (pytest -s)."""
-    from plants import exudyn_plant, mujoco_plant
+    from plants import mujoco_plant
+    from plants.exudyn import analysis, model
     rows = []
     for spin, f1, f2 in BIR_TABLE_5:
         fe = natural_frequencies(BIR_BLADE, spin, elements=24, count=2)[0] * BIR_BLADE.frequency_scale
-        values, axial = exudyn_plant._eigen(BIR_BLADE, spin, exudyn_plant.DEFAULT_ELEMENTS)
+        values, axial = analysis._eigen(BIR_BLADE, spin, model.DEFAULT_ELEMENTS)
         exudyn = values[axial < 0.5][:2].imag
         mujoco = np.asarray(mujoco_plant.modes(_spec(BIR_BLADE, spin), 2)["lambda"]) * BIR_BLADE.frequency_scale
         rows.append((spin, (f1, f2), fe, exudyn, mujoco))
@@ -155,7 +156,7 @@ def test_bir_tip_mass_every_plant(capsys):
     for spin, ref, fe, exudyn, mujoco in rows:
         assert fe == pytest.approx(ref, rel=1e-3) and exudyn == pytest.approx(ref, rel=1e-3), spin
         assert mujoco == pytest.approx(ref, rel=1e-2), spin
-    table = exudyn_plant.modes(_spec(BIR_BLADE, 12.0), 2)  # the full path once: the same frequencies
+    table = analysis.modes(_spec(BIR_BLADE, 12.0), 2)  # the full path once: the same frequencies
     assert np.asarray(table["lambda"]) * BIR_BLADE.frequency_scale == pytest.approx(rows[-1][3], rel=1e-12)
 
 
@@ -168,7 +169,8 @@ def test_tip_body_simulators(plane):
     (measured 0.0014 %) and 0.3 % in-plane (measured -0.14/-0.19/-0.25 %: the body's offset and inertia ride on
     the tip slope vector, whose centrifugal stretch and Coriolis-coupled stretch rate they follow;
     with EA x 100 the gap closes to 1e-5)."""
-    from plants import exudyn_plant, mujoco_plant
+    from plants import mujoco_plant
+    from plants.exudyn import analysis
     from plants.fe_model import natural_frequencies
     beam = Beam(plane=plane, tip_mass=0.5, tip_offset=0.05, tip_inertia=2e-3)
     scale = beam.frequency_scale
@@ -176,7 +178,7 @@ def test_tip_body_simulators(plane):
     chain = mujoco_plant.build(spec, 48)
     fe_inextensible = natural_frequencies(beam, 3 * scale, elements=48, count=3, axial=False)[0]
     assert mujoco_plant.undamped_modes(chain.linearisation)[0][:3] / scale == pytest.approx(fe_inextensible, rel=5e-4)
-    values, axial = exudyn_plant._eigen(beam, 3 * scale, 24)
+    values, axial = analysis._eigen(beam, 3 * scale, 24)
     fe = natural_frequencies(beam, 3 * scale, elements=48, count=3)[0]
     assert values[axial < 0.5][:3].imag / scale == pytest.approx(fe, rel=1e-4 if plane == "flapwise" else 3e-3)
 
@@ -188,7 +190,8 @@ def test_tapered_simulators_converge():
     chain (division compliance and body inertia integrated) both converge as 1/N^2: measured Exudyn
     -0.11/-0.16/-0.16 % at 12 elements, -0.03/-0.04/-0.04 % at 24; MuJoCo +0.04/+0.14/+0.23 % at 24
     segments, +0.01/+0.03/+0.06 % at 48."""
-    from plants import exudyn_plant, mujoco_plant
+    from plants import mujoco_plant
+    from plants.exudyn import analysis
     from plants.fe_model import natural_frequencies
     beam = Beam(plane="flapwise")
     tapered = Beam(plane="flapwise", sections=Sections((0.0, 1.0), (beam.rho_A, beam.rho_A / 2), (beam.EI, beam.EI / 2),
@@ -197,7 +200,7 @@ def test_tapered_simulators_converge():
     fe = natural_frequencies(tapered, 3 * scale, elements=48, count=3)[0]
     errors = {}
     for n in (12, 24):
-        values, axial = exudyn_plant._eigen(tapered, 3 * scale, n)
+        values, axial = analysis._eigen(tapered, 3 * scale, n)
         errors["exudyn", n] = values[axial < 0.5][:3].imag / scale / fe - 1
     for n in (24, 48):
         chain = mujoco_plant.build(_spec(tapered, 3 * scale), n)

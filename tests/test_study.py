@@ -184,7 +184,7 @@ def test_spin_profiles_integrate_and_differentiate_consistently(profile):
 def test_symbolic_spin_profile_is_the_float_one():
     """Exudyn's hub drive evaluates the same formulas in C++: its symbolic expressions agree."""
     exu = pytest.importorskip("exudyn")
-    from plants.exudyn_plant import _Symbolic
+    from plants.exudyn.model import _Symbolic
 
     for spin in (Spin(5.0, 2.0, "cycloidal"), Spin(5.0, 2.0, "table", ((0.0, 0.2), (0.5, 0.9), (1.0, 1.0)))):
         t = exu.symbolic.Real("t", 0.0)  # a named variable: its value is read when evaluated

@@ -11,7 +11,7 @@ from harness.closed_loop.growth import envelope_growth
 from harness.closed_loop.runner import run_closed_loop
 from harness.model.scenario import Scenario
 from harness.validation.agreement import agreement, numerical_damping
-from plants import exudyn_plant
+from plants.exudyn import analysis, model
 from plants.linear import zoh
 from plants.protocol import Linearisation
 from plants.registry import make_plant
@@ -57,13 +57,13 @@ def test_cross_check_catches_a_linearisation_that_hides_growth():
 def test_integrator_damping_that_hides_growth_is_flagged(monkeypatch):
     """Exudyn with spectral radius 0.9 (the earlier default): its integrator damps mode 6 enough to
     call the undamped scheme-1 loop stable, while its physics (and FE) say unstable."""
-    exudyn_plant._linear.cache_clear()  # the linearisation is cached per plant configuration
-    monkeypatch.setattr(exudyn_plant, "SPECTRAL_RADIUS", 0.9)
+    analysis._linear.cache_clear()  # the linearisation is cached per plant configuration
+    monkeypatch.setattr(model, "SPECTRAL_RADIUS", 0.9)
     try:
         damped = run_closed_loop(Scenario(plant="exudyn", damping=0.0, duration=0.002))
     finally:
         monkeypatch.undo()
-        exudyn_plant._linear.cache_clear()
+        analysis._linear.cache_clear()
     fe = run_closed_loop(Scenario(plant="fe", damping=0.0, duration=0.002))
     summary = damped.summary()
     assert summary.spectral_abscissa < 0 < summary.physics_abscissa

@@ -1,0 +1,254 @@
+"""The Exudyn ANCF models of the beam, per frame (the rotating frame at constant spin, the inertial
+frame with the hub driven along a spin-up), their settings, steady states and loads; see
+plants.exudyn for the whole plant."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+
+import exudyn as exu
+import numpy as np
+from exudyn.itemInterface import (
+    LoadForceVector,
+    MarkerNodeCoordinate,
+    MarkerNodePosition,
+    NodePoint2DSlope1,
+    NodePointGround,
+    ObjectANCFCable2D,
+    ObjectConnectorCoordinate,
+    ObjectGenericODE2,
+)
+
+from plants import hermite
+from plants.beam import Beam, InputError, Spin, check_elements
+from plants.protocol import (
+    PlantDiverged,
+    PlantSpec,
+)
+from plants.registry import PLANTS
+
+NAME = "exudyn"
+DEFAULT_ELEMENTS = 12  # ANCF cable elements
+DEFAULT_PHYSICS_STEP = 25e-6  # s; mode-4 period error ~ -(omega h)^2/12 = -0.24 % at eta = 3
+# generalized-alpha: 1.0 blows up with index-3 joints on the spinning hub; 0.9 damps mode 6 by
+# -0.08 1/s, twenty times the undamped loop's growth; 0.99 leaves -7e-5 1/s (its linearisation).
+SPECTRAL_RADIUS = 0.99
+CLAMP = (0, 1, 3)  # root node coordinates fixed in the rotating frame: x, y, y' (the stretch x' stays free)
+esym = exu.symbolic
+exu.config.printToConsole = False  # Exudyn's solver banners; failures still raise or return False
+
+
+def _settings() -> exu.SimulationSettings:
+    """Quiet settings (no solution or sensor files, no console output) for every solver here."""
+    s = exu.SimulationSettings()
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.timeIntegration.verboseMode = 0
+    s.staticSolver.verboseMode = 0
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ti = s.timeIntegration
+    ti.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
+    ti.adaptiveStep = False  # a failed Newton must fail the step, not shrink it towards a hang
+    ti.automaticStepSize = False
+    ti.newton.useModifiedNewton = True
+    ti.newton.modifiedNewtonContractivity = 0.1
+    ti.newton.relativeTolerance = 1e-7
+    ti.newton.absoluteTolerance = 1e-6  # a spin-up starts at rest: with 1e-10 the residual ~0 never converges
+    # a slow spin's centrifugal load is small against the round-off floor of its residual (~EA * 1e-15 N)
+    s.staticSolver.newton.absoluteTolerance = 1e-6
+    return s
+
+
+def _require_constant_flapwise(spec: PlantSpec) -> None:
+    refusal = PLANTS[NAME].refusal(not spec.spin.constant, spec.beam.plane)
+    if refusal:
+        raise InputError(refusal)
+
+
+def _node_x(beam: Beam, elements: int) -> np.ndarray:
+    """ANCF node positions along the beam from the root [m]."""
+    return np.linspace(0.0, beam.length, elements + 1)
+
+
+def _reference(beam: Beam, elements: int) -> np.ndarray:
+    """Reference ANCF coordinates (x, y, x', y') per node of the straight beam, rotating frame."""
+    q = np.zeros((elements + 1, 4))
+    q[:, 0] = beam.hub_radius + _node_x(beam, elements)
+    q[:, 2] = 1.0
+    return q.ravel()
+
+
+def element_properties(beam: Beam, elements: int) -> np.ndarray:
+    """(rho A, EI, EA) of each cable element, (elements, 3): an ANCF cable is uniform, so spanwise
+    sections enter piecewise constant at the element resolution, each the element's mean (4-point
+    Gauss; its exact mass where rho A is linear over it): O(h^2) in the frequencies."""
+    if beam.uniform:
+        return np.tile([beam.rho_A, beam.EI, beam.EA], (elements, 1))
+    s, w = np.polynomial.legendre.leggauss(4)
+    le = beam.length / elements
+    x = (np.arange(elements)[:, None] + 0.5 * (s + 1)) * le
+    return np.stack([f @ (w / 2) for f in beam.span(x)], -1)
+
+
+def tip_body_mass(beam: Beam) -> np.ndarray:
+    """Constant mass matrix of the tip body on the tip node's ANCF (x, y, x', y'): its centre at
+    r + d r' (r' the unit slope vector: exact for the unstretched cable), inertia J on the slope
+    vector's turning. T = 1/2 m |r_t + d r'_t|^2 + 1/2 J |r'_t|^2 in the inertial frame."""
+    m, d, J = beam.tip_mass, beam.tip_offset, beam.tip_inertia
+    return np.kron(np.array([[m, m * d], [m * d, m * d * d + J]]), np.eye(2))
+
+
+def _add_beam(mbs: exu.MainSystem, beam: Beam, elements: int, beta: float) -> tuple[list, list]:
+    """Nodes and elements of the straight beam along x; Kelvin-Voigt damping beta*EI, beta*EA;
+    the tip body as a constant mass on the tip node."""
+    check_elements(elements)  # before Exudyn allocates (it crashes on what it cannot hold)
+    q0 = _reference(beam, elements).reshape(-1, 4)
+    nodes = [mbs.AddNode(NodePoint2DSlope1(referenceCoordinates=list(r))) for r in q0]
+    le = beam.length / elements
+    cables = [
+        mbs.AddObject(
+            ObjectANCFCable2D(
+                nodeNumbers=[a, b],
+                length=le,
+                massPerLength=rho_A,
+                bendingStiffness=EI,
+                axialStiffness=EA,
+                bendingDamping=beta * EI,
+                axialDamping=beta * EA,
+            )
+        )
+        for (a, b), (rho_A, EI, EA) in zip(itertools.pairwise(nodes), element_properties(beam, elements).tolist())
+    ]
+    if beam.has_tip_body:
+        zero = np.zeros((4, 4))
+        mbs.AddObject(ObjectGenericODE2(nodeNumbers=[nodes[-1]], massMatrix=tip_body_mass(beam), stiffnessMatrix=zero,
+                                        dampingMatrix=zero, forceVector=np.zeros(4)))
+    return nodes, cables
+
+
+@functools.lru_cache(maxsize=16)
+def _mass_matrix(beam: Beam, elements: int) -> np.ndarray:
+    """Exudyn's (constant) ANCF mass matrix of the free beam (read-only)."""
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    _add_beam(mbs, beam, elements, 0.0)
+    mbs.Assemble()
+    mass = np.array(mbs.ComputeLinearizedSystem(_settings())[0])
+    mass.setflags(write=False)
+    return mass
+
+
+def _skew(n: int) -> np.ndarray:
+    """J: rotation by +90 degrees of every (x, y) pair of an ANCF coordinate vector."""
+    return np.kron(np.eye(n // 2), [[0.0, -1.0], [1.0, 0.0]])
+
+
+def _no_jacobian_terms(n: int):
+    """A Jacobian user function adding nothing to the generic object's constant K and D: given
+    one, Exudyn adds those matrices directly; without one it differentiates the object
+    numerically, 0.6 ms of each Jacobian at 12 elements (15 times this Python call)."""
+    zero = np.zeros((n, n))
+
+    def jacobian(mbs, t, itemNumber, q, q_t, fODE2, fODE2_t):
+        return zero
+
+    return jacobian
+
+
+def _add_rotating_beam(mbs: exu.MainSystem, beam: Beam, omega: float, elements: int, beta: float,
+                       damping: np.ndarray | None = None, stepping: bool = False) -> tuple[list, list, object]:
+    """The beam clamped in the frame rotating at constant omega, inertial terms exact, with a
+    damping matrix on the relative motion (all ANCF co-ordinates). In-plane:
+    the model's plane is the plane of rotation, so -Omega^2 M q acts on every co-ordinate and
+    the Coriolis term 2 Omega M J q' couples x and y. Flapwise: the model's plane holds the beam
+    and the spin axis (model y = flap), so the centrifugal term acts on the x components only (it
+    stretches and stiffens, and does not soften the flap co-ordinate) and there is no Coriolis
+    term (the flap velocity is along the spin axis); the chordwise motion is left out.
+    ``stepping``: the plant's own model, whose Newton gets the generic object's exact Jacobian
+    (_no_jacobian_terms); the static, eigen and linearisation models keep Exudyn's numerical one,
+    which moves their eigenvalues by 2e-9 relative (the golden values were made with it).
+    Returns the nodes, the cables and the generic object of the inertial and damping terms (None
+    when there are none)."""
+    nodes, cables = _add_beam(mbs, beam, elements, beta)
+    generic = None
+    if omega > 0.0 or damping is not None:
+        mass = _mass_matrix(beam, elements)
+        n = mass.shape[0]
+        spun = np.eye(n) if beam.plane == "inplane" else np.diag(np.tile([1.0, 0.0], n // 2))  # co-ordinates Omega acts on
+        generic = mbs.AddObject(
+            ObjectGenericODE2(
+                nodeNumbers=nodes,
+                massMatrix=np.zeros((n, n)),
+                stiffnessMatrix=-(omega**2) * mass @ spun,
+                forceVector=omega**2 * mass @ spun @ _reference(beam, elements),  # node coordinates are displacements
+                dampingMatrix=(2.0 * omega * mass @ _skew(n) if beam.plane == "inplane" else np.zeros((n, n)))
+                + (0.0 if damping is None else damping),
+                jacobianUserFunction=_no_jacobian_terms(n) if stepping else 0,
+            )
+        )
+    ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
+    for c in CLAMP:
+        root = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=c))
+        mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[ground, root]))
+    return nodes, cables, generic
+
+
+def _rotating_model(beam: Beam, omega: float, elements: int, beta: float, tip_force: float,
+                    damping: np.ndarray | None = None) -> tuple[exu.SystemContainer, exu.MainSystem]:
+    """Beam clamped in the frame rotating at constant omega (see _add_rotating_beam), with a
+    transverse tip force; the container owns the system, so keep both."""
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    nodes = _add_rotating_beam(mbs, beam, omega, elements, beta, damping)[0]
+    if tip_force:
+        tip = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
+        mbs.AddLoad(LoadForceVector(markerNumber=tip, loadVector=[0.0, tip_force, 0.0]))
+    mbs.Assemble()
+    return sc, mbs
+
+
+def _solve_static(mbs: exu.MainSystem, settings: exu.SimulationSettings) -> None:
+    try:
+        converged = mbs.SolveStatic(settings, updateInitialValues=True)
+    except RuntimeError as error:  # exu.SolverError: Newton failed outright
+        raise PlantDiverged(NAME, 0.0, f"static solve of the steady state failed: {str(error).strip()}") from None
+    if not converged:
+        raise PlantDiverged(NAME, 0.0, "static solve of the steady state did not converge")
+
+
+@functools.lru_cache(maxsize=32)
+def _static_state(beam: Beam, omega: float, elements: int, tip_force: float) -> np.ndarray:
+    """Absolute ANCF coordinates of the static equilibrium in the rotating frame (read-only)."""
+    q = _reference(beam, elements)
+    if omega > 0.0 or tip_force:  # unloaded and at rest the straight beam is the solution
+        _sc, mbs = _rotating_model(beam, omega, elements, 0.0, tip_force)
+        _solve_static(mbs, _settings())
+        q = q + mbs.systemData.GetODE2Coordinates()
+    q.setflags(write=False)
+    return q
+
+
+class _Symbolic:
+    """The operations Spin's profiles are written with, as Exudyn symbolic (C++-evaluated) functions."""
+
+    min, max, sin, cos = esym.min, esym.max, esym.sin, esym.cos
+
+
+def _actuator_function(spin: Spin, force: esym.Real):
+    """Load vector user function: the force perpendicular to the undeformed beam, (-sin, cos) theta(t)."""
+
+    def load(mbs, t, loadVector):
+        theta = spin.angle(t, _Symbolic)
+        return [-force * esym.sin(theta), force * esym.cos(theta), 0.0]
+
+    return load
+
+
+def _transverse_load_vector(beam: Beam, elements: int, x: float) -> np.ndarray:
+    """Generalized force of a unit transverse (rotating-frame y) point force at x: the ANCF
+    cable's cubic Hermite shape functions, evaluated on the element holding x."""
+    e, le, xi = hermite.locate(_node_x(beam, elements), x)
+    load = np.zeros(4 * (elements + 1))
+    load[4 * e[0] + np.array([1, 3, 5, 7])] = hermite.shape(xi, le)[0]
+    return load
