@@ -26,7 +26,8 @@ from bench_harness import BARE_GOAL, bare  # noqa: E402
 
 from harness.closed_loop.runner import run_closed_loop  # noqa: E402
 from harness.model.scenario import Scenario  # noqa: E402
-from plants import mujoco_plant  # noqa: E402
+from plants.mujoco import calls  # noqa: E402
+from plants.mujoco import model as chain_model
 from plants.registry import PlantUnavailable, make_plant  # noqa: E402
 
 DURATION = 0.2
@@ -49,11 +50,11 @@ def tendon_plant(s: Scenario):
     tendons = "<tendon>" + "".join(
         f'<fixed name="damping{i}" damping="{d!r}">' + "".join(f'<joint joint="j{j}" coef="{c!r}"/>' for j, c in enumerate(v)) + "</fixed>"
         for i, (d, v) in enumerate(zip(values[keep].tolist(), vectors[:, keep].T.tolist()))) + "</tendon>"
-    xml = mujoco_plant._mjcf(plant.spec, plant.chain, plant.integrator).replace("</worldbody>", "</worldbody>" + tendons)
-    model = mujoco.MjModel.from_xml_string(xml)  # not registered: no callback damping on it
+    xml = chain_model._mjcf(plant.spec, plant.chain, plant.integrator).replace("</worldbody>", "</worldbody>" + tendons)
+    model = mujoco.MjModel.from_xml_string(xml)
     model.opt.timestep, model.opt.disableflags = plant.physics_step, plant.model.opt.disableflags
     plant.model, plant.data = model, mujoco.MjData(model)
-    plant._warning_count, plant._damped = plant.data.warning.number, mujoco_plant._Damped(model)
+    plant._warning_count, plant._calls = plant.data.warning.number, calls._Calls()  # no passive-force damping: the tendons
     return plant
 
 

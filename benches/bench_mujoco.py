@@ -10,13 +10,14 @@ import math
 
 import mujoco
 import numpy as np
+from timing import best_of
 
 from plants.beam import Beam, Spin
 from plants.damping import DAMPING_MODELS
 from plants.fe_model import natural_frequencies
-from plants.mujoco_plant import STABILITY_BOUND, MuJoCoPlant, modes, undamped_modes
+from plants.mujoco import MuJoCoPlant, chain_modes, modes
+from plants.mujoco.analysis import STABILITY_BOUND
 from plants.protocol import PlantSpec, TipLoad
-from timing import best_of
 
 BEAM = Beam()
 SCALE = BEAM.frequency_scale
@@ -96,7 +97,7 @@ def map_modes(plant: MuJoCoPlant, count: int = 6) -> tuple[float, np.ndarray, np
     s = np.log(z.astype(complex)) / plant.physics_step
     s = s[s.imag > 1e-6]
     s = s[np.argsort(s.imag)][:count]
-    omega = undamped_modes(plant.linearisation)[0][:count]
+    omega = chain_modes(plant.linearisation)[0][:count]
     return float(np.max(np.abs(z))), np.abs(s) / omega - 1, -s.real / np.abs(s)
 
 
@@ -131,7 +132,7 @@ def integrators() -> None:
     ):
         for n in substeps:
             plant = MuJoCoPlant(spec, integrator=integrator, physics_step=spec.control_period / n)
-            omega_max = undamped_modes(plant.linearisation)[0][-1]
+            omega_max = chain_modes(plant.linearisation)[0][-1]
             rho, freq, zeta = map_modes(plant)
             stable = rho < 1 + 1e-9
             wall = stepping_times(plant, 0.02, repeat=1)[0] / 0.02 if stable else math.nan

@@ -22,14 +22,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from controllers.analysis import sampled_abscissa, transition_poles  # noqa: E402
+from controllers.design import design_controller  # noqa: E402
 from controllers.margins import loop_margins  # noqa: E402
 from controllers.runtime import DigitalController  # noqa: E402
-from controllers.design import design_controller  # noqa: E402
 from harness.model.scenario import Scenario  # noqa: E402
-from harness.placement.advisor import place  # noqa: E402
-from harness.placement.evaluate import evaluate  # noqa: E402
 from harness.model.tables import PlacementTable  # noqa: E402
 from harness.parallel import machine_cores  # noqa: E402
+from harness.placement.advisor import place  # noqa: E402
+from harness.placement.evaluate import evaluate  # noqa: E402
 from plants.beam import Layout  # noqa: E402
 from plants.registry import make_plant  # noqa: E402
 

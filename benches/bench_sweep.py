@@ -29,7 +29,7 @@ from harness.closed_loop.runner import run_closed_loop  # noqa: E402
 from harness.model.scenario import Scenario  # noqa: E402
 from harness.sweep.execute import Dataset, dask_client, machine_cores, run_sweep, simulate_point  # noqa: E402
 from harness.sweep.linear import stability_rows  # noqa: E402
-from harness.sweep.spec import Point, SweepSpec, Section  # noqa: E402
+from harness.sweep.spec import Point, Section, SweepSpec  # noqa: E402
 
 
 def spec_of(points: list[Point], name: str) -> SweepSpec:

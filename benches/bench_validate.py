@@ -22,9 +22,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_harness import bare  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
+from harness.model.defaults import (  # noqa: E402
+    DAMPINGS,  # noqa: E402
+    DURATION,
+    QUICK_DURATION,
+)
 from harness.model.scenario import SCHEMES, Scenario  # noqa: E402
-from harness.model.defaults import DAMPINGS  # noqa: E402
-from harness.model.defaults import DURATION, QUICK_DURATION  # noqa: E402
 from harness.parallel import machine_cores  # noqa: E402
 from harness.validation.run import DEFAULT_PLANTS  # noqa: E402
 from plants.registry import make_plant  # noqa: E402

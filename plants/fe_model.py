@@ -296,13 +296,13 @@ def natural_frequencies(
     available = 2 * elements
     if not (isinstance(count, (int, np.integer)) and 1 <= count <= available):
         raise InputError(f"count must be an integer in 1..{available} (bending modes of {elements} elements), got {count!r}")
-    freqs, shapes = undamped_modes(fe)
+    freqs, shapes = natural_modes(fe)
     bending = bending_fraction(fe, shapes) > 0.5
     scale = beam.frequency_scale
     return freqs[bending][:count] / scale, freqs[~bending] / scale
 
 
-def undamped_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
+def natural_modes(fe: FEModel) -> tuple[np.ndarray, np.ndarray]:
     """Natural frequencies [rad/s] ascending and displacement shapes (complex when gyroscopic)."""
     if not np.any(fe.G):
         lam, phi = linalg.eigh(fe.K, fe.M)

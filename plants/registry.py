@@ -44,8 +44,8 @@ PLANTS = {
     "exudyn": PlantInfo("plants.exudyn", "ExudynPlant", "modes", spin_up_planes=("flapwise",),
                         spin_up_refusal="the exudyn plant's flapwise model is written in the frame rotating at a constant rate, "
                                         "so it cannot follow a spin-up; run it on the fe or mujoco plant"),
-    # plants.mujoco_plant.INTEGRATORS maps these to MuJoCo's enums
-    "mujoco": PlantInfo("plants.mujoco_plant", "MuJoCoPlant", "modes", mesh="segments", mesh_limit=MAX_SEGMENTS, axial=False,
+    # plants.mujoco.INTEGRATORS maps these to MuJoCo's enums
+    "mujoco": PlantInfo("plants.mujoco", "MuJoCoPlant", "modes", mesh="segments", mesh_limit=MAX_SEGMENTS, axial=False,
                         integrators=("Euler", "implicitfast", "implicit", "RK4", "discrete")),
 }
 

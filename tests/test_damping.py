@@ -95,8 +95,8 @@ def test_strain_rate_damping_is_the_law_in_the_linearisation_and_zero_for_any_ri
     """plants/damping_strain.py on Exudyn's cable: G0^T C G0 = D on the free co-ordinates, no force
     for a rigid rotation plus translation of a deformed beam (in any frame), and the force is
     -G^T C G q' (its velocity Jacobian)."""
-    from plants.exudyn import analysis, model
     from plants.damping_strain import StrainRateDamping
+    from plants.exudyn import analysis, model
 
     beam, elements = Beam(length=0.6, hub_radius=0.15), 6
     omega = 4 * beam.frequency_scale

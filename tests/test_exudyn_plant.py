@@ -269,8 +269,8 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
     """The start holds the tip where asked; the tip force it needs is the linear FE plant's at
     1 mm (0.05 %) and departs from it by 4 % at 20 % of the length: geometric stiffening, which
     the linear plant lacks (the amplitude studies rest on this difference)."""
-    from plants.protocol import tip_force_for
     from plants.exudyn.model import _static_state
+    from plants.protocol import tip_force_for
 
     spec = PlantSpec(spin=SPIN)
     y, _ = ExudynPlant(spec).reset(TipDeflection(deflection))

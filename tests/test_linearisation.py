@@ -11,7 +11,8 @@ from scipy import linalg
 from controllers.design import PLANT_MODES
 from plants.exudyn import ExudynPlant, analysis, model
 from plants.linearisation import GeneralizedAlpha, generalized_alpha, hold, physics_period
-from plants.mujoco_plant import MuJoCoPlant, _set_relative_state
+from plants.mujoco import MuJoCoPlant
+from plants.mujoco.analysis import _set_relative_state
 from plants.protocol import ModalDisplacement, PlantSpec, TipLoad
 from plants.registry import make_plant
 

@@ -11,9 +11,12 @@ import pytest
 mujoco = pytest.importorskip("mujoco")  # the registry reports the plant unavailable; its tests skip cleanly
 
 from plants.beam import Beam, InputError, Spin  # noqa: E402
-from plants.fe_model import assemble, natural_frequencies  # noqa: E402
-from plants.fe_model import undamped_modes as fe_undamped_modes  # noqa: E402
-from plants.mujoco_plant import DEFAULT_SEGMENTS, MuJoCoPlant, modes, undamped_modes  # noqa: E402
+from plants.fe_model import (  # noqa: E402
+    assemble,
+    natural_frequencies,
+    natural_modes,  # noqa: E402
+)
+from plants.mujoco import DEFAULT_SEGMENTS, MuJoCoPlant, chain_modes, modes  # noqa: E402
 from plants.protocol import Impulse, ModalDisplacement, Plant, PlantDiverged, PlantSpec, TipLoad, nodal_field  # noqa: E402
 
 BEAM = Beam()
@@ -91,7 +94,7 @@ def test_default_step_is_stable_and_undamped():
     s = np.log(z.astype(complex)) / plant.physics_step
     s = s[s.imag > 1e-6]
     s = s[np.argsort(s.imag)][:6]
-    omega = undamped_modes(plant.linearisation)[0][:6]
+    omega = chain_modes(plant.linearisation)[0][:6]
     assert np.all(np.abs(np.abs(s[:4]) / omega[:4] - 1) < 1e-4)
     assert np.all(-s.real / np.abs(s) < 1e-6)
 
@@ -132,7 +135,7 @@ def test_modal_displacement_round_trip():
     spec = spec_at(3.0)
     plant = MuJoCoPlant(spec)
     design = assemble(BEAM, spec.spin.omega, spec.layout.design_elements, axial=False)
-    _, phi = fe_undamped_modes(design)
+    _, phi = natural_modes(design)
     for k, tol in enumerate((1e-3, 8e-3, 2e-2)):
         shape = np.zeros((len(spec.layout.field_x), 2))
         shape[1:, 0], shape[1:, 1] = phi[design.w_dofs, k], phi[design.slope_dofs, k]
@@ -150,8 +153,8 @@ def test_impulse_modal_velocity_matches_fe():
     spec = spec_at(3.0)
     plant = MuJoCoPlant(spec)
     fe = assemble(BEAM, spec.spin.omega, 48, axial=False)
-    _, phi_fe = fe_undamped_modes(fe)
-    _, phi = undamped_modes(plant.linearisation)
+    _, phi_fe = natural_modes(fe)
+    _, phi = chain_modes(plant.linearisation)
     for x in (spec.layout.actuator_x[0], BEAM.length):
         plant.reset(Impulse(x, 0.01))
         modal_rate = phi[:, :2].T @ plant.linearisation.M @ plant.data.qvel[1:]
@@ -220,7 +223,7 @@ def test_kelvin_voigt_damping_matched_on_mode_one():
 def test_matrix_laws_are_the_damping_matrix_in_the_passive_forces(model):
     """The modal and mass laws: MuJoCo's passive forces carry -D qvel exactly (its own inverse
     dynamics, differenced), through the passive-force callback, inside the plant's own calls only."""
-    from plants.mujoco_plant import linearise
+    from plants.mujoco.analysis import linearise
 
     plant = MuJoCoPlant(spec_at(3.0, damping_ratio=0.02, damping_model=model))
     assert plant.model.ntendon == 0 and np.all(plant.model.dof_damping[1:] == 0.0)
@@ -327,7 +330,7 @@ def test_tip_deflection_start_is_geometrically_exact(deflection):
 def test_registry_names_the_integrators():
     """The study check reads the integrator names from the registry (no MuJoCo import); the plant
     maps each to a distinct MuJoCo integrator, and every MuJoCo integrator has its name."""
-    from plants.mujoco_plant import INTEGRATORS
+    from plants.mujoco import INTEGRATORS
     from plants.registry import PLANTS
 
     assert tuple(INTEGRATORS) == PLANTS["mujoco"].integrators

@@ -154,8 +154,8 @@ def test_residual_claim_text_follows_the_beam() -> None:
     """The claim's prose states what the numbers say: on the paper's beam mode 6 alone grows, 7.5
     times faster sampled; on the long spin-up beam two poles grow (18 and 27 Hz) and the sampling
     does not speed them up, which the text says instead of the paper's sentence."""
-    from harness.paper.residual import claim_lines, residual_claim
     from harness.model.study import load_study
+    from harness.paper.residual import claim_lines, residual_claim
 
     paper = " ".join(claim_lines(residual_claim()))
     assert "is the only unstable pole" in paper and "7.5 times the continuous rate" in paper and "T^0.9" in paper

@@ -138,7 +138,7 @@ def test_bir_tip_mass_every_plant(capsys):
     one) within 1 % (measured: FE 0.034 %, Exudyn 0.041 % (both the table's rounding), MuJoCo +0.02 %
     to +0.38 % (mode 2 at 12 rad/s), always above: the chain's 1/N^2 stiffening, which the tip mass's
     tension raises). Prints the table (pytest -s)."""
-    from plants import mujoco_plant
+    from plants import mujoco as mujoco_plant
     from plants.exudyn import analysis, model
     rows = []
     for spin, f1, f2 in BIR_TABLE_5:
@@ -169,7 +169,7 @@ def test_tip_body_simulators(plane):
     (measured 0.0014 %) and 0.3 % in-plane (measured -0.14/-0.19/-0.25 %: the body's offset and inertia ride on
     the tip slope vector, whose centrifugal stretch and Coriolis-coupled stretch rate they follow;
     with EA x 100 the gap closes to 1e-5)."""
-    from plants import mujoco_plant
+    from plants import mujoco as mujoco_plant
     from plants.exudyn import analysis
     from plants.fe_model import natural_frequencies
     beam = Beam(plane=plane, tip_mass=0.5, tip_offset=0.05, tip_inertia=2e-3)
@@ -177,7 +177,7 @@ def test_tip_body_simulators(plane):
     spec = _spec(beam, 3 * scale)
     chain = mujoco_plant.build(spec, 48)
     fe_inextensible = natural_frequencies(beam, 3 * scale, elements=48, count=3, axial=False)[0]
-    assert mujoco_plant.undamped_modes(chain.linearisation)[0][:3] / scale == pytest.approx(fe_inextensible, rel=5e-4)
+    assert mujoco_plant.chain_modes(chain.linearisation)[0][:3] / scale == pytest.approx(fe_inextensible, rel=5e-4)
     values, axial = analysis._eigen(beam, 3 * scale, 24)
     fe = natural_frequencies(beam, 3 * scale, elements=48, count=3)[0]
     assert values[axial < 0.5][:3].imag / scale == pytest.approx(fe, rel=1e-4 if plane == "flapwise" else 3e-3)
@@ -190,7 +190,7 @@ def test_tapered_simulators_converge():
     chain (division compliance and body inertia integrated) both converge as 1/N^2: measured Exudyn
     -0.11/-0.16/-0.16 % at 12 elements, -0.03/-0.04/-0.04 % at 24; MuJoCo +0.04/+0.14/+0.23 % at 24
     segments, +0.01/+0.03/+0.06 % at 48."""
-    from plants import mujoco_plant
+    from plants import mujoco as mujoco_plant
     from plants.exudyn import analysis
     from plants.fe_model import natural_frequencies
     beam = Beam(plane="flapwise")
@@ -204,7 +204,7 @@ def test_tapered_simulators_converge():
         errors["exudyn", n] = values[axial < 0.5][:3].imag / scale / fe - 1
     for n in (24, 48):
         chain = mujoco_plant.build(_spec(tapered, 3 * scale), n)
-        errors["mujoco", n] = mujoco_plant.undamped_modes(chain.linearisation)[0][:3] / scale / fe - 1
+        errors["mujoco", n] = mujoco_plant.chain_modes(chain.linearisation)[0][:3] / scale / fe - 1
     assert np.all(np.abs(errors["exudyn", 12]) < 2e-3) and np.all(np.abs(errors["mujoco", 24]) < 3e-3)
     for plant, coarse, fine in (("exudyn", 12, 24), ("mujoco", 24, 48)):
         ratio = errors[plant, coarse] / errors[plant, fine]
