@@ -87,6 +87,7 @@ def _result(abscissa: float, physics: float | None = None, residual_energy=None)
     (0.0037, None, set()), (-0.0036, None, {"sign", "relative"}), (0.0025, None, {"relative"}),
     (0.0033, None, {"relative"}),  # -15 %: past the chain's physics floor (6 %) ...
     (0.0033, 0.0038, set()),  # ... unless its own integrator explains it (-13 % of FE's abscissa)
+    (0.0015, 0.0039, {"relative"}),  # -62 %, all of it the integrator's: numerically damped, not explained
 ])
 def test_abscissa_checks_fail_on_another_sign_or_size(abscissa, physics, failing):
     table = {"lambda": [1.0] * 6, "zeta": [0.02] * 6}
@@ -107,6 +108,16 @@ def test_damping_ratio_tolerance_follows_the_axial_mode_offset(axial, passes):
     checks = [c for c in agreement({}, {"fe": {0.02: fe}, "exudyn": {0.02: plant}}, {}) if c.name == "zeta_1 relative difference"]
     assert len(checks) == 1 and checks[0].passed == passes
     assert "axial-mode offset" in checks[0].reason
+
+
+def test_damping_ratio_tolerance_stays_bounded_near_a_veering():
+    """With the axial mode at mode 1's frequency the first-order factor has no bound: the tolerance
+    stops at three times FE's whole Coriolis shift, so a plant 1e-3 off still fails."""
+    from harness.validation.agreement import coriolis_tolerance
+
+    fe = {"lambda": [80.0], "zeta": [0.02 * (1 - 2.9e-4)], "axial_lambda": [80.66], "zeta_inextensible": [0.02]}
+    bound, _ = coriolis_tolerance(fe | {"axial_lambda": [78.9]}, fe, 0, 1e-5)
+    assert bound == pytest.approx(3 * 2.9e-4, rel=1e-6) and bound < 1e-3
 
 
 def test_final_residual_energy_is_read_over_a_mode_1_period():

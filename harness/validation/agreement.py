@@ -132,27 +132,31 @@ def coriolis_tolerance(mine: dict, ref: dict, k: int, floor: float) -> tuple[flo
     """Mode k's damping-ratio tolerance for a plant with axial modes, from its mode tables: the
     Coriolis coupling with the first axial mode moves the FE ratio by s_k = |zeta_k / zeta_k,inext - 1|
     (FE's own inextensible model), and as 1 / (omega_a^2 - omega_k^2), so a plant whose axial mode
-    sits delta_a off moves it by 2 delta_a omega_a^2 / |omega_a^2 - omega_k^2| of s_k. A tip body
-    pulls the axial mode down into the bending band, where s_k and that factor grow."""
+    sits delta_a off moves it by 2 delta_a omega_a^2 / |omega_a^2 - omega_k^2| of s_k, at most by
+    all of it (near a veering the first-order factor grows without bound; a plant cannot differ by
+    more than the whole coupling). A tip body pulls the axial mode down into the bending band, where
+    s_k and that factor grow."""
     if not (mine.get("axial_lambda") and ref.get("axial_lambda") and ref.get("zeta_inextensible")):
         return floor, None
     axial, lam = ref["axial_lambda"][0], ref["lambda"][k]
     offset = abs(mine["axial_lambda"][0] / axial - 1)
     shift = abs(ref["zeta"][k] / ref["zeta_inextensible"][k] - 1)
     factor = 2 * axial**2 / abs(axial**2 - lam**2)
-    derived = CASE_MARGIN * factor * offset * shift
-    return max(floor, derived), (f"max(floor {floor:g}, {CASE_MARGIN:g} x {factor:.3g} x axial-mode offset {offset:.2e} "
-                                 f"x Coriolis shift of FE's ratio {shift:.2e})")
+    derived = CASE_MARGIN * min(1.0, factor * offset) * shift
+    return max(floor, derived), (f"max(floor {floor:g}, {CASE_MARGIN:g} x min(1, {factor:.3g} x axial-mode offset "
+                                 f"{offset:.2e}) x Coriolis shift of FE's ratio {shift:.2e})")
 
 
 def integrator_tolerance(mine, ref, floor: float) -> tuple[float, str | None]:
     """The undamped loop's abscissa tolerance: the floor (the plants' physics) plus what this run's
     integrator shifts its own abscissa by (its linearisation as integrated minus its continuous
-    physics), relative to FE's abscissa; numerical_damping() flags a plant whose shift passes its bound."""
+    physics), relative to FE's abscissa, at most NUMERICAL_DAMPING_BOUND: an integrator that moves
+    the abscissa further is numerically damped (numerical_damping() flags it), and the check fails."""
     shift = abs(mine.spectral_abscissa - mine.physics_abscissa) / abs(ref.spectral_abscissa)
     if not math.isfinite(shift) or shift == 0:
         return floor, None
-    return floor + shift, f"floor {floor:g} + the integrator's own shift of the abscissa {shift:.2e} of FE's"
+    allowed = min(shift, NUMERICAL_DAMPING_BOUND)
+    return floor + allowed, f"floor {floor:g} + the integrator's own shift of the abscissa {allowed:.2e} of FE's"
 
 
 def checked_plants(plants) -> list[str]:

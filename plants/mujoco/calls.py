@@ -8,21 +8,6 @@ import threading
 import mujoco
 import numpy as np
 
-_current = threading.local()  # .entry: (D on the beam joints, D qvel) of the thread's damped call, or None
-
-
-def _passive(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """mjcb_passive: the damping matrix of the calling thread's damped call (MuJoCo calls it in
-    the thread that steps) on the beam joints, none elsewhere (MuJoCo's own products: 1.4 us less
-    per step than numpy's). Read per thread, not per model address: a freed model's address is
-    reused by the next one, and its finaliser may run after that one is made."""
-    entry = getattr(_current, "entry", None)
-    if entry is not None:
-        D, force = entry
-        mujoco.mju_mulMatVec(force, D, data.qvel[1:])
-        mujoco.mju_subFrom(data.qfrc_passive[1:], force)
-
-
 # mjcb_passive is one per process, and a multi-threaded Dask worker steps several plants at once.
 # Measured: with the callback installed while another thread builds a plant (compile, then its
 # linearisation's inverse dynamics), a damped run in a third thread drifts by 1e-4 of its tip
@@ -35,25 +20,33 @@ _MUJOCO = threading.Lock()
 
 class _Calls:
     """Context for MuJoCo calls that run mj_passive (step, forward, inverse, transition
-    derivatives), one at a time in the process (_MUJOCO): with ``passive`` (a damping matrix on the beam joints) in the
-    passive forces, or none (then no idle Python call per physics step either: 8 % at N = 24).
-    Never nested. Reusable, and cheap enough for every control period."""
+    derivatives), one at a time in the process (_MUJOCO): with ``passive`` (a damping matrix on the
+    beam joints) in the passive forces through the callback, or none (then no idle Python call per
+    physics step either: 8 % at N = 24). The callback is this object's own: it needs no lookup by
+    model address (a freed model's address is reused by the next one). Never nested. Reusable,
+    and cheap enough for every control period."""
 
-    __slots__ = ("entry",)
+    __slots__ = ("D", "force", "callback")
 
     def __init__(self, passive: np.ndarray | None = None) -> None:
-        self.entry = None if passive is None else (np.ascontiguousarray(passive), np.empty(len(passive)))
+        self.D = None if passive is None else np.ascontiguousarray(passive)
+        self.force = None if passive is None else np.empty(len(passive))
+        self.callback = None if passive is None else self._passive
+
+    def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """mjcb_passive: -D qvel on the beam joints, none elsewhere (MuJoCo's own products: 1.4 us
+        less per step than numpy's)."""
+        mujoco.mju_mulMatVec(self.force, self.D, data.qvel[1:])
+        mujoco.mju_subFrom(data.qfrc_passive[1:], self.force)
 
     def __enter__(self) -> None:
         _MUJOCO.acquire()
-        if self.entry is not None:
-            _current.entry = self.entry
-            mujoco.set_mjcb_passive(_passive)
+        if self.callback is not None:
+            mujoco.set_mjcb_passive(self.callback)
 
     def __exit__(self, *exc) -> None:
-        if self.entry is not None:
+        if self.callback is not None:
             mujoco.set_mjcb_passive(None)
-            _current.entry = None
         _MUJOCO.release()
 
 
