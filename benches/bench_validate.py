@@ -5,11 +5,15 @@
 The ratio is validate's wall time (the command as users run it: start-up, every run, recordings,
 report) over the sum, across its runs, of the bare plant-stepping time (bench_harness.bare: the
 linear plants' recurrence, the simulators' plant.step with zero force), divided by the cores it
-uses. Goal: at most 1.3. The bare times are measured here, one plant at a time, on one core."""
+uses. Goal: at most 1.3. The bare times are measured here, one plant at a time, on one core.
+Printed beside it: the same wall over the runs' own wall times (validation.json's wall_s: the
+closed loops with their harness) per core, which leaves out the closed loop's cost over the bare
+plant and keeps start-up, job set-up, recordings and report."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import tempfile
@@ -50,18 +54,22 @@ def bare_total(duration: float) -> float:
     return total
 
 
-def validate_wall(quick: bool, workers: int) -> float:
+def validate_wall(quick: bool, workers: int) -> tuple[float, float]:
+    """(validate's wall s, its runs' own wall times summed)."""
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, "-m", "harness", "validate", "--out", out, "--workers", str(workers)] + (["--quick"] if quick else [])
         started = time.perf_counter()
         subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        return time.perf_counter() - started
+        wall = time.perf_counter() - started
+        runs = json.loads((Path(out) / "validation.json").read_text())["runs"]
+        return wall, sum(run["wall_s"] for run in runs)
 
 
-def measure(quick: bool = False, workers: int | None = None) -> tuple[float, float, int]:
-    """(validate wall s, summed bare stepping s, cores used)."""
+def measure(quick: bool = False, workers: int | None = None) -> tuple[float, float, float, int]:
+    """(validate wall s, its runs' wall s summed, summed bare stepping s, cores used)."""
     workers = workers or machine_cores()
-    return validate_wall(quick, workers), bare_total(QUICK_DURATION if quick else DURATION), workers
+    wall, runs = validate_wall(quick, workers)
+    return wall, runs, bare_total(QUICK_DURATION if quick else DURATION), workers
 
 
 def main() -> None:
@@ -69,10 +77,11 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="validate --quick (0.1 s runs)")
     parser.add_argument("--workers", type=int, help="validate's worker processes (default: one per core)")
     args = parser.parse_args()
-    wall, stepping, cores = measure(args.quick, args.workers)
+    wall, runs, stepping, cores = measure(args.quick, args.workers)
     ratio = wall / (stepping / cores)
     print(f"validate{' --quick' if args.quick else ''}: {wall:.1f} s wall on {cores} core(s); bare plant stepping "
-          f"{stepping:.1f} s summed over its runs; ratio {ratio:.2f} (goal <= {GOAL}: {'ok' if ratio <= GOAL else 'MISSED'})")
+          f"{stepping:.1f} s summed over its runs; ratio {ratio:.2f} (goal <= {GOAL}: {'ok' if ratio <= GOAL else 'MISSED'}); "
+          f"over its runs' own {runs:.1f} s per core: {wall / (runs / cores):.2f}")
 
 
 if __name__ == "__main__":

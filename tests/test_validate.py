@@ -97,7 +97,7 @@ def test_unavailable_plant_is_reported_and_the_rest_run(tmp_path, monkeypatch):
     from plants import registry
 
     monkeypatch.setitem(registry.PLANTS, "exudyn", replace(registry.PLANTS["exudyn"], module="plants.not_installed_simulator"))
-    payload, results, _ = validation(["fe", "exudyn"], 0.005, tmp_path)
+    payload, results, _ = validation(["fe", "exudyn"], 0.005, tmp_path, figures=False)
     assert "exudyn" in payload["unavailable"] and "not_installed_simulator" in payload["unavailable"]["exudyn"]
     assert {r["plant"] for r in payload["runs"]} == {"fe"} and len(payload["runs"]) == 8
     assert (tmp_path / "validation_zeta0.02.rrd").exists()
@@ -113,7 +113,7 @@ def test_parallel_validation_is_bit_for_bit_the_serial_one(tmp_path):
     for workers in (1, 2):
         out = tmp_path / f"workers{workers}"
         out.mkdir()
-        payload, _, _ = validation(["fe", "modal", "exudyn", "mujoco"], 0.005, out, workers=workers)
+        payload, _, _ = validation(["fe", "modal", "exudyn", "mujoco"], 0.005, out, workers=workers, figures=False)
         for run in payload["runs"]:
             del run["wall_s"], run["rrd"]
         del payload["recordings"]

@@ -48,7 +48,8 @@ def regenerate(plants: list[str] | None) -> int:
     from harness.validation.run import DEFAULT_PLANTS, validation
 
     with tempfile.TemporaryDirectory() as tmp:
-        payload, _, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr)
+        payload, _, _ = validation(list(plants or DEFAULT_PLANTS), QUICK_DURATION, Path(tmp), progress=sys.stderr,
+                                   figures=False)
     if payload["interrupted"]:
         print(f"python -m harness golden: interrupted by {stops.name()}; {INTERRUPTED}", file=sys.stderr)
         return stops.status()

@@ -15,7 +15,7 @@ from harness import stops
 from harness.cli.options import add_damping_model_argument, add_study_argument, check_workers, study_from_args
 from harness.model.tables import check_names
 from harness.model.defaults import DURATION, QUICK_DURATION, REFERENCE
-from harness.parallel import forked_map, machine_cores
+from harness.parallel import machine_cores
 from harness.validation.agreement import checked_plants
 from harness.validation.run import DEFAULT_PLANTS, validation
 from plants.registry import PLANTS
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     duration = args.duration or ((study.validate.quick_duration or QUICK_DURATION) if args.quick else (study.duration or DURATION))
     out = output_dir(args.out, whole_set=True)
     workers = machine_cores() if args.workers is None else args.workers
-    payload, results, loops = validation(plants, duration, out, progress=sys.stderr, workers=workers, study=study,
+    payload, results, _ = validation(plants, duration, out, progress=sys.stderr, workers=workers, study=study,
                                          verbose=args.verbose)
     if payload["interrupted"] and not results:
         raise KeyboardInterrupt  # nothing finished: the earlier results stay as they were
@@ -83,8 +83,7 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:  # the runs are written; the report below says what ran
             payload["interrupted"] = True
         write_json(out / "validation.json", payload)
-    report = write_report(out, payload, results, loops, run_all=lambda calls: forked_map(calls, workers),
-                          setting=setting(study), sections=sections)
+    report = write_report(out, payload, setting=setting(study), sections=sections)
     failed = [c for c in payload["agreement"] if c["pass"] is False]
     # the answer last, where the terminal leaves it: files, failed checks (all with --verbose), verdicts, the count
     print(f"\nreport: {report}\nsummary: {out / 'validation.json'}")

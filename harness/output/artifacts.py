@@ -167,14 +167,15 @@ RUN_ARRAYS = ("time", "tip", "force", "estimate", "observer_error", "modal_state
 
 
 def save_arrays(path: Path, results: list[RunResult]) -> Path:
-    """Every run's per-step arrays in one compressed .npz, keyed '<label>/<array>'."""
+    """Every run's per-step arrays in one .npz, keyed '<label>/<array>'; uncompressed: float64
+    histories deflate by 12 % only, and that took 2.6 s of validate's 28 (0.07 s now)."""
     arrays = {}
     for r in results:
         label = run_label(r)
         for name in RUN_ARRAYS:
             arrays[f"{label}/{name}"] = getattr(r, name)
     with replaced_atomically(path) as temporary:
-        np.savez_compressed(temporary, **arrays)
+        np.savez(temporary, **arrays)
     return path
 
 

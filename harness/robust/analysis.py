@@ -103,16 +103,24 @@ def replay_task(scenario: Scenario, scheme: str, names: tuple[str, ...], ranges:
 
 
 class Runner:
-    """Tasks on a Dask client, or in this process (client None)."""
+    """Tasks on a Dask client, or in this process (client None): submitted (queued on the client,
+    so that later stages overlap the tasks still running) and gathered in order."""
 
     def __init__(self, client=None) -> None:
         self.client = client
 
-    def map(self, calls: list[tuple]) -> list:
+    def submit(self, calls: list[tuple]) -> list:
         if self.client is None:
-            return [f(*args) for f, *args in calls]
-        futures = [self.client.submit(f, *args, pure=False) for f, *args in calls]
-        return self.client.gather(futures)
+            return calls  # run when gathered
+        return [self.client.submit(f, *args, pure=False) for f, *args in calls]
+
+    def gather(self, submitted: list) -> list:
+        if self.client is None:
+            return [f(*args) for f, *args in submitted]
+        return self.client.gather(submitted)
+
+    def map(self, calls: list[tuple]) -> list:
+        return self.gather(self.submit(calls))
 
 
 def margin_row(scenario: Scenario, m: Margin, ranges: dict) -> dict:
@@ -130,12 +138,18 @@ def margin_row(scenario: Scenario, m: Margin, ranges: dict) -> dict:
     return row
 
 
+def margin_calls(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str, ...], cache: str | None) -> list[tuple]:
+    """analyse's first stage: the nominal verdicts and one margins task per parameter."""
+    return [(nominal_task, scenario, schemes, cache)] + [(margins_task, scenario, schemes, p, cache) for p in parameters]
+
+
 def analyse(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str, ...], ranges: dict, *,
-            runner: Runner, cache: str | None = None, worst: bool = True, replay_plants: tuple[str, ...] = ()) -> dict:
-    """The robustness payload of one plant (scenario.plant): see the README's `robust` section."""
-    started = time.perf_counter()
-    calls = [(nominal_task, scenario, schemes, cache)] + [(margins_task, scenario, schemes, p, cache) for p in parameters]
-    results = runner.map(calls)
+            runner: Runner, cache: str | None = None, worst: bool = True, replay_plants: tuple[str, ...] = (),
+            submitted: list | None = None) -> dict:
+    """The robustness payload of one plant (scenario.plant): see the README's `robust` section.
+    ``submitted``: margin_calls already submitted to ``runner`` (the plants' work overlaps, so only
+    the whole command's wall time means anything: robust.json's top-level wall_s)."""
+    results = runner.gather(submitted or runner.submit(margin_calls(scenario, schemes, parameters, cache)))
     nominal, per_parameter = results[0], dict(zip(parameters, results[1:]))
     out = {"plant": scenario.plant, "schemes": {}}
     stable = [s for s in schemes if nominal[s]["stable"]]
@@ -160,8 +174,12 @@ def analyse(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str,
                 out["schemes"][s]["worst_case"]["replay"] = r
     for s in schemes:
         out["schemes"][s].setdefault("worst_case", None)
-    out["wall_s"] = time.perf_counter() - started
     return out
+
+
+def share_task(scenario: Scenario, fe: dict, simulator: Scenario, ranges: dict) -> dict:
+    with threadpool_limits(limits=1, user_api="blas"):
+        return share_of_margin(scenario, fe, simulator, ranges)
 
 
 def share_of_margin(scenario: Scenario, fe: dict, simulator: Scenario, ranges: dict) -> dict:

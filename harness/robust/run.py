@@ -10,7 +10,7 @@ from pathlib import Path
 
 from harness.model.defaults import REFERENCE
 from harness.model.scenario import Scenario
-from harness.robust.analysis import Runner, analyse, share_of_margin
+from harness.robust.analysis import Runner, analyse, margin_calls, share_task
 from harness.robust.parameters import PARAMETERS, search_range, unit_ranges
 from plants.registry import PLANTS
 
@@ -50,13 +50,21 @@ def robustness(study, scenario: Scenario, plants: list[str], schemes: tuple[str,
     cache = str(out / "trials")
     with runner_for(workers, scheduler) as runner:
         count = 1 if runner.client is None else sum(runner.client.nthreads().values())
+        # every plant's margins queued at once: the first plant's worst case and replays, and the
+        # shares after it, overlap the others' margins instead of waiting at each plant's end
+        submitted = {plant: runner.submit(margin_calls(replace(scenario, plant=plant), schemes, parameters, cache))
+                     for plant in plants}
+        shares = []
         for k, plant in enumerate(plants):
             payload["plants"][plant] = analyse(replace(scenario, plant=plant), schemes, parameters, ranges, runner=runner,
                                                cache=cache, worst=worst and k == 0,
-                                               replay_plants=tuple(plants) if worst and k == 0 else ())
-    if REFERENCE in plants:
-        payload["share"] = {p: share_of_margin(scenario, payload["plants"][REFERENCE], replace(scenario, plant=p), ranges)
-                            for p in plants if not PLANTS[p].linear}
+                                               replay_plants=tuple(plants) if worst and k == 0 else (),
+                                               submitted=submitted[plant])
+            if plant == REFERENCE:
+                shares = [(p, runner.submit([(share_task, scenario, payload["plants"][REFERENCE], replace(scenario, plant=p),
+                                              ranges)])) for p in plants if not PLANTS[p].linear]
+        if REFERENCE in plants:
+            payload["share"] = {p: runner.gather(task)[0] for p, task in shares}
     payload["workers"] = count if workers != 1 or scheduler else 1
     payload["wall_s"] = time.perf_counter() - started
     payload["machine_cores"] = machine_cores()

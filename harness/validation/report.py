@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controllers.schemes import DESIGNED_SCHEMES  # noqa: E402
@@ -105,6 +106,7 @@ def _figure_energy(out: Path, results: dict, damping: float) -> Path:
                 ax.plot(t, high, color=plant_rgb(plant), label=plant, **_plant_style(plant))
                 growth.append((plant, r.spectral_abscissa))
         ax.set_yscale("log")
+        ax.yaxis.set_minor_locator(NullLocator())  # 8 a decade over ~10 decades: a smear, and 40 % of the figure's time
         sigma = dict(growth).get(REFERENCE, growth[0][1] if growth else np.nan)
         duration = max(r.time[-1] for k, r in results.items() if k[1] == scheme and k[2] == damping)
         readout = (f"; sigma {sigma:+.2g} 1/s: x{np.exp(2 * sigma * duration):.4g} in {duration:.2g} s"
@@ -199,7 +201,7 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
         nyquist.set_title("Nyquist (o: the critical point -1; dashed: |L| = 1)", fontsize=10)
         nyquist.set_xlabel("Re L")
         nyquist.set_ylabel("Im L")
-    nyquist.set_aspect("equal", adjustable="datalim")
+    nyquist.set_aspect("equal", adjustable="box" if logarithmic else "datalim")  # box: its limits are set
     # the loops' own band (from their lowest pole / 100 up to Nyquist), less its bottom decade and a half
     mag.set_xlim(3 * min(loop.omega[0] for loop in chosen.values()) / (2 * np.pi),
                  max(loop.omega[-1] for loop in chosen.values()) / (2 * np.pi))
@@ -295,19 +297,21 @@ def tolerances_section() -> list[str]:
                     f"({', '.join(DESIGNED_SCHEMES)}) at every damping.", ""]
 
 
-def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=lambda calls: [call() for call in calls], *,
-                 setting: str | None = None, sections: tuple[str, ...] = ()) -> Path:
-    """report.md with its figures; ``run_all`` runs the figure makers (zero-argument callables) and
-    returns their paths in order, e.g. in parallel processes. ``setting`` describes the study
-    (default: the paper's), ``sections`` are the study's own markdown sections (spin-up
-    comparison, amplitude sweep), placed after the runs."""
+def figure_makers(out: Path, results: dict, loops: dict) -> list:
+    """The report's figure makers (zero-argument callables, each returning its PNG's path or None),
+    to run where the caller likes (validate runs them in its workers beside the recordings)."""
     schemes = [s for s in ALL_SCHEMES if any(k[1] == s for k in results)]
-    figures = run_all([functools.partial(_figure_tip, out, results, s) for s in schemes]
-                      + [functools.partial(_figure_tip, out, results, s, difference=True) for s in schemes]
-                      + [functools.partial(_figure_energy, out, results, d) for d in sorted({k[2] for k in results})]
-                      + [functools.partial(_figure_loop, out, loops, s, d) for s in DESIGNED_SCHEMES
-                         for d in sorted({k[2] for k in loops if k[1] == s})])
-    figures = [f for f in figures if f is not None]
+    return ([functools.partial(_figure_tip, out, results, s) for s in schemes]
+            + [functools.partial(_figure_tip, out, results, s, difference=True) for s in schemes]
+            + [functools.partial(_figure_energy, out, results, d) for d in sorted({k[2] for k in results})]
+            + [functools.partial(_figure_loop, out, loops, s, d) for s in DESIGNED_SCHEMES
+               for d in sorted({k[2] for k in loops if k[1] == s})])
+
+
+def write_report(out: Path, payload: dict, *, setting: str | None = None, sections: tuple[str, ...] = ()) -> Path:
+    """report.md beside its figures (payload["figures"], file names in ``out``, made by
+    figure_makers). ``setting`` describes the study (default: the paper's), ``sections`` are the
+    study's own markdown sections (spin-up comparison, amplitude sweep), placed after the runs."""
     setting = setting or (f"Paper's beam at eta = {DEFAULT_ETA:g}, control at {1 / DEFAULT_CONTROL_PERIOD:.0f} Hz, tip-load start "
                           f"({DEFAULT_TIP_LOAD:g} N released at t = 0)")
     lines = [
@@ -333,7 +337,7 @@ def write_report(out: Path, payload: dict, results: dict, loops: dict, run_all=l
                      f"{millimetres(r['tip_rms_last'])} | {r['peak_force']:.3g} | {r['residual_energy_last']:.3e} | {r['wall_s']:.2f} |")
     for section in sections:
         lines += ["", section]
-    lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
+    lines += ["", "## Figures", ""] + [f"![{Path(name).stem}]({name})" for name in payload["figures"]]
     lines += ["", "Recordings: " + ", ".join(f"`rerun {p}`" for p in payload["recordings"].values()), ""]
     path = out / "report.md"
     write_text(path, "\n".join(lines))

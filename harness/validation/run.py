@@ -92,16 +92,17 @@ def run_job(plant_name: str, damping: float, duration: float, study, report=None
 
 
 def validation(plants: list[str], duration: float, out: Path, progress=None, workers: int | None = None,
-               study=None, verbose: bool = False) -> tuple[dict, dict, dict]:
+               study=None, verbose: bool = False, figures: bool = True) -> tuple[dict, dict, dict]:
     """Run everything of ``study`` (default: the paper's) with its one damping law on every plant
-    (``workers`` processes, default one per core; 1: in this process), write the .rrd files and
-    the arrays, and return the validation.json payload, the runs and their loops
+    (``workers`` processes, default one per core; 1: in this process), write the .rrd files, the
+    arrays and (``figures``) the report's figures, and return the validation.json payload, the runs and their loops
     ((plant, scheme, damping) -> RunResult, Loop). Progress: one line per finished (plant,
     damping) job, and per run with ``verbose`` (a diverged run always)."""
     from harness.model.study import Study
     from harness.output.artifacts import save_arrays
     from harness.output.recording import write_recording
     from harness.paper.residual import residual_claim
+    from harness.validation.report import figure_makers
 
     study = study or Study()
     schemes, dampings = study.schemes(), study.damping_ratios()
@@ -171,8 +172,10 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
               for d in recorded]
     if results:
         writes.append(functools.partial(save_arrays, out / "validation.npz", list(results.values())))
-    paths = forked_map(writes, workers)
+    # one batch: the report's figures fill the cores beside the longer writes
+    paths = forked_map(writes + (figure_makers(out, results, loops) if figures else []), workers)
     recordings = {f"{d:g}": str(path) for d, path in zip(recorded, paths)}
+    figure_names = [path.name for path in paths[len(writes):] if path is not None]
     for run in runs:
         run["rrd"] = recordings[f"{run['damping']:g}"]
     return {
@@ -189,6 +192,7 @@ def validation(plants: list[str], duration: float, out: Path, progress=None, wor
         "numerical_damping": numerical_damping(results),
         "residual_claim": residual_claim(study.scenario()),
         "recordings": recordings,
+        "figures": figure_names,
         "interrupted": interrupted,
     }, results, loops
 

@@ -105,7 +105,7 @@ class ExudynPlant:
         self._build()
         self._solver: exu.MainSolverImplicitSecondOrder | None = None
         self._steps = 0
-        self._held = np.zeros(loads.shape[1])
+        self._held = [0.0] * loads.shape[1]  # plain floats: compared every period
 
     def _build(self) -> None:
         sc = exu.SystemContainer()
@@ -248,7 +248,7 @@ class ExudynPlant:
         self._strain_remainder(q, v)
         for force in self._forces:
             force.SetValue(0.0)
-        self._held[:] = 0.0
+        self._held = [0.0] * len(self._forces)
         self._steps = 0
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._run(lambda: self._solver.InitializeSolver(self._mbs, self._settings), 0.0)
@@ -260,16 +260,16 @@ class ExudynPlant:
         """Advance one control period with the actuator forces [N] held constant."""
         if self._solver is None:
             raise RuntimeError("reset the exudyn plant before stepping it")
-        values = [float(f) for f in np.ravel(force)]
+        values = np.asarray(force, float).ravel().tolist()
         if len(values) != len(self._forces):
             raise InputError(f"expected {len(self._forces)} actuator forces, got {len(values)}")
         time = (self._steps + 1) * self.spec.control_period
         if not all(map(math.isfinite, values)):
             raise PlantDiverged(NAME, time, "non-finite actuator force")
-        for variable, value in zip(self._forces, values, strict=True):
-            variable.SetValue(value)
-        self._hold(np.array(values))
-        self._strain_remainder()
+        if values != self._held:
+            for variable, value in zip(self._forces, values, strict=True):
+                variable.SetValue(value)
+            self._hold(values)
         # SolveSteps continues the integration (state and generalized-alpha history) over
         # [startTime, endTime]; the solver's own time is startTime + index * step, so both are set.
         it = self._solver.it  # a copy: modify, then assign back
@@ -277,19 +277,20 @@ class ExudynPlant:
         self._solver.it = it
         self._run(lambda: self._solver.SolveSteps(self._mbs, self._settings), time)
         self._steps += 1
-        value = self._rotating_field(self._mbs.systemData.GetODE2Coordinates())[0]
+        sd = self._mbs.systemData
+        q = sd.GetODE2Coordinates()
+        if self._remainder_object is not None:  # for the next period, from the state it starts at
+            self._strain_remainder(q, sd.GetODE2Coordinates_t())
+        value = self._rotating_field(q)[0]
         check_finite(NAME, time, value[0::2], self.spec.divergence_bound)
         return self._sensor_map @ value, {"time": time}
 
-    def _strain_remainder(self, q: np.ndarray | None = None, v: np.ndarray | None = None) -> None:
-        """Rotating frame, at the start of a control period with ODE2 coordinates q and rates v (by
-        default the current ones): the strain-rate force less its linear part -D q' (the generic
-        object's), held over the period."""
+    def _strain_remainder(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Rotating frame, at the start of a control period with ODE2 coordinates q and rates v:
+        the strain-rate force less its linear part -D q' (the generic object's), held over the
+        period."""
         if self._remainder_object is None:
             return
-        if q is None:
-            sd = self._mbs.systemData
-            q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         q, v = q[self._beam], v[self._beam]
         remainder = self._strain.force(self._q_ref + q, v) + self._damping @ v
         self._mbs.SetObjectParameter(self._remainder_object, "forceVector", self._centrifugal_force + remainder)
@@ -338,15 +339,13 @@ class ExudynPlant:
         w_map, slope_map = self._field_maps
         return NodalField(w=value @ w_map.T, slope=value @ slope_map.T, w_rate=rate @ w_map.T, slope_rate=rate @ slope_map.T)
 
-    def _hold(self, values: np.ndarray) -> None:
+    def _hold(self, values: list[float]) -> None:
         """The force jumps to ``values`` now: so does the acceleration, M^-1 b dF in the rotating
         frame, turned to the inertial one in a spin-up (the zero-order hold, which
         generalized-alpha's stored start-of-step acceleration would otherwise smear over the next
         step)."""
-        change = values - self._held
+        change = np.subtract(values, self._held)
         self._held = values
-        if not change.any():
-            return
         sd = self._mbs.systemData
         turned = self._force_acceleration  # constant spin: the model is the rotating frame
         if self._hub is not None:

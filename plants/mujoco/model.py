@@ -165,11 +165,12 @@ def _mjcf(spec: PlantSpec, chain: Chain, integrator: str) -> str:
         f'<framepos name="y{i}" objtype="site" objname="sen{i}" reftype="site" refname="hubref"/>'
         for i in range(len(lay.sensor_x))
     )
+    # No contacts, limits or equalities: the constraint stage is disabled (2.5 % of a step).
     # The hub motor's gear is C_HUB so that ctrl ~ Omega stays below MuJoCo's 1e10 "bad ctrl" limit.
     return f"""<mujoco model="rotating_beam">
   <compiler angle="radian"/>
   <option timestep="{spec.control_period!r}" integrator="{integrator}" gravity="0 0 0">
-    <flag contact="disable" autoreset="disable"/>
+    <flag contact="disable" constraint="disable" autoreset="disable"/>
   </option>
   <worldbody>
     <body name="hub">

@@ -90,6 +90,9 @@ class MuJoCoPlant:
         field_x = np.asarray(spec.layout.field_x)
         self._field_levers = self.chain.levers(field_x)
         self._field_body = np.array([self.chain.locate(x)[0] for x in field_x])
+        self._force_shape = (len(spec.layout.actuator_x),)  # a layout property: computed, 3 us per call
+        # views: the attributes make a new one per access
+        self._sensordata, self._ctrl = self.data.sensordata, self.data.ctrl
         self._steps = 0
 
     @property
@@ -131,16 +134,17 @@ class MuJoCoPlant:
     def step(self, force: np.ndarray) -> tuple[np.ndarray, dict]:
         """Advance one control period with the actuator forces held (zero-order hold)."""
         u = np.asarray(force, float)
-        if u.shape != (len(self.spec.layout.actuator_x),):
-            raise InputError(f"force must have shape ({len(self.spec.layout.actuator_x)},), got {u.shape}")
+        if u.shape != self._force_shape:
+            raise InputError(f"force must have shape {self._force_shape}, got {u.shape}")
         m, d = self.model, self.data
         self._drive_hub()
-        d.ctrl[1:] = u
+        self._ctrl[1:] = u
         with self._calls:
             mujoco.mj_step(m, d, self.substeps)
         self._steps += 1
-        # mj_step leaves position-derived quantities one substep stale: refresh for the sensors.
-        mujoco.mj_fwdPosition(m, d)
+        # mj_step leaves position-derived quantities one substep stale: refresh the kinematics
+        # the frame sensors read (the rest of mj_fwdPosition would cost 3.5 us more).
+        mujoco.mj_kinematics(m, d)
         mujoco.mj_sensorPos(m, d)
         y = self._measure()
         self._check(y)
@@ -208,10 +212,10 @@ class MuJoCoPlant:
         Omega(t) and feeds the hub-axis inertia forward, so the damper only trims the error."""
         t_mid = self.time + 0.5 * self.spec.control_period - self._command_delay
         spin = self.spec.spin
-        self.data.ctrl[0] = spin.rate(t_mid) + self.linearisation.hub_inertia / C_HUB * spin.acceleration(t_mid)
+        self._ctrl[0] = spin.rate(t_mid) + self.linearisation.hub_inertia / C_HUB * spin.acceleration(t_mid)
 
     def _measure(self) -> np.ndarray:
-        return self.data.sensordata[self._sensor_w].copy()
+        return self._sensordata[self._sensor_w]  # fancy indexing: a copy
 
     def _check(self, y: np.ndarray) -> None:
         """MuJoCo's own checks run every substep (NaN, Inf or > 1e10 in qpos, qvel, qacc, ctrl);
