@@ -1,6 +1,6 @@
 """Wall time of `python -m harness validate` against the plants' own stepping time.
 
-    python benches/bench_validate.py [--quick] [--workers N]
+    python benches/bench_validate.py [--quick] [--workers N] [--breakdown]
 
 The ratio is validate's wall time (the command as users run it: start-up, every run, recordings,
 report) over the sum, across its runs, of the bare plant-stepping time (bench_harness.bare: the
@@ -8,7 +8,9 @@ linear plants' recurrence, the simulators' plant.step with zero force), divided 
 uses. Goal: at most 1.3. The bare times are measured here, one plant at a time, on one core.
 Printed beside it: the same wall over the runs' own wall times (validation.json's wall_s: the
 closed loops with their harness) per core, which leaves out the closed loop's cost over the bare
-plant and keeps start-up, job set-up, recordings and report."""
+plant and keeps start-up, job set-up, recordings and report. --breakdown adds the CPU seconds of
+validate's writes after the runs (recordings, arrays, each kind of report figure), timed one by
+one in this process."""
 
 from __future__ import annotations
 
@@ -72,16 +74,43 @@ def measure(quick: bool = False, workers: int | None = None) -> tuple[float, flo
     return wall, runs, bare_total(QUICK_DURATION if quick else DURATION), workers
 
 
+def writes_breakdown(quick: bool) -> dict[str, float]:
+    """CPU seconds per kind of validate's writes after the runs (its forked batch, run here one
+    call at a time), the runs themselves on the default workers."""
+    from harness.model.study import Study
+    from harness.validation import run
+
+    seconds: dict[str, float] = {}
+
+    def timed(calls, workers):
+        done = []
+        for call in calls:
+            started = time.process_time()
+            done.append(call())
+            name = getattr(call, "func", call).__name__
+            seconds[name] = seconds.get(name, 0.0) + time.process_time() - started
+        return done
+
+    run.forked_map = timed  # the batch only: the runs keep their workers
+    with tempfile.TemporaryDirectory() as out:
+        run.validation(list(run.DEFAULT_PLANTS), QUICK_DURATION if quick else DURATION, Path(out), study=Study())
+    return seconds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="validate --quick (0.1 s runs)")
     parser.add_argument("--workers", type=int, help="validate's worker processes (default: one per core)")
+    parser.add_argument("--breakdown", action="store_true", help="also time validate's writes after the runs, one by one")
     args = parser.parse_args()
     wall, runs, stepping, cores = measure(args.quick, args.workers)
     ratio = wall / (stepping / cores)
     print(f"validate{' --quick' if args.quick else ''}: {wall:.1f} s wall on {cores} core(s); bare plant stepping "
           f"{stepping:.1f} s summed over its runs; ratio {ratio:.2f} (goal <= {GOAL}: {'ok' if ratio <= GOAL else 'MISSED'}); "
           f"over its runs' own {runs:.1f} s per core: {wall / (runs / cores):.2f}")
+    if args.breakdown:
+        seconds = writes_breakdown(args.quick)
+        print(f"writes after the runs, CPU s: {sum(seconds.values()):.2f} (" + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()) + ")")
 
 
 if __name__ == "__main__":

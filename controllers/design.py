@@ -186,7 +186,10 @@ def lqr_gain(
     so that F = -K u minimises eq. 38. Returns (K, P)."""
     if method not in LQR_METHODS:
         raise InputError(f"LQR method must be one of {', '.join(LQR_METHODS)}, got {method!r}")
-    import control as ct  # here, not at import: python-control costs ~3.6 s to import
+    if method == "scipy":  # python-control's lqr(method="scipy") is these two calls; its import costs 0.6 s of every command
+        P = linalg.solve_continuous_are(A, B, E, U)
+        return np.linalg.solve(U, B.T @ P), P
+    import control as ct  # here, not at import: python-control costs ~1-3.6 s to import
 
     K, P, _ = ct.lqr(A, B, E, U, method=method)
     return np.asarray(K), np.asarray(P)
@@ -202,10 +205,13 @@ def shifted_poles(A: np.ndarray, abscissa: float) -> np.ndarray:
 
 
 def placement_gain(A: np.ndarray, C: np.ndarray, poles: np.ndarray) -> np.ndarray:
-    """G_e with eig(A - G_e C) = poles (duality: place on (A^T, C^T))."""
-    import control as ct
+    """G_e with eig(A - G_e C) = poles (duality: place on (A^T, C^T)), by scipy's YT method as
+    python-control's place() calls it (without python-control's import)."""
+    from scipy.signal import place_poles  # here: scipy.signal costs 0.5 s to import
 
-    return np.asarray(ct.place(A.T, C.T, poles)).T
+    placed = place_poles(np.array(A.T, dtype=float), np.array(C.T, dtype=float), np.atleast_1d(np.squeeze(np.asarray(poles))),
+                         method="YT")
+    return np.asarray(placed.gain_matrix).T
 
 
 def kalman_gain(A: np.ndarray, C: np.ndarray, process_noise: float, sensor_noise: float) -> np.ndarray:

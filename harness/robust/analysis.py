@@ -3,7 +3,6 @@ on the FE plant and on the simulators, as tasks on a Dask client (or in this pro
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from pathlib import Path
 
