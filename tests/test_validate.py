@@ -56,6 +56,9 @@ def test_validate_quick_writes_report_summary_and_recordings(quick_validation):
     for name in ("tip_rotating.png", "tip_difference_rotating.png", "residual_energy_zeta0.02.png", "loop_rotating_zeta0.02.png",
                  "loop_published_zeta0.png", "validation_zeta0.rrd", "validation_zeta0.02.rrd"):
         assert (out / name).stat().st_size > 1000, name
+    # the figures drawn in the recordings' batch are the ones report.md shows; matplotlib says nothing
+    assert len(payload["figures"]) == 16 and all(f"]({name})" in report and (out / name).is_file() for name in payload["figures"])
+    assert "Ignoring fixed" not in done.stderr
     assert "rerun " in done.stdout
     # the answer first: at most 60 lines, ending with the verdict table and the count line; report.md opens with the summary
     printed = (done.stdout + done.stderr).strip().splitlines()
