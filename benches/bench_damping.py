@@ -7,7 +7,9 @@ process (BLAS on one thread, as validate runs; best of REPEAT, to damp other loa
   seconds per simulated second: at most bench_harness.BARE_GOAL (quiet machine), the Kelvin-Voigt
   law's beside it;
 * MuJoCo only: the modal law as one damping tendon per eigenvector of D (its earlier form, built
-  here on the same model) against today's passive-force form, closed loop.
+  here on the same model) against today's passive-force form, closed loop;
+* where the modal plant's period goes (Exudyn's solver timer; MuJoCo's step with and without
+  the damping callback).
 
 The mass law costs what the modal law costs (the same matrix form); undamped is printed for scale."""
 
@@ -28,6 +30,7 @@ from harness.closed_loop.runner import run_closed_loop  # noqa: E402
 from harness.model.scenario import Scenario  # noqa: E402
 from plants.mujoco import calls  # noqa: E402
 from plants.mujoco import model as chain_model
+from plants.protocol import TipLoad  # noqa: E402
 from plants.registry import PlantUnavailable, make_plant  # noqa: E402
 
 DURATION = 0.2
@@ -82,6 +85,38 @@ def measure(name: str) -> dict[tuple[str, str], float]:
     return best
 
 
+def where_time_goes(name: str) -> str:
+    """Where the modal plant's control period goes: Exudyn's solver timer (Jacobian, factorisation,
+    right-hand sides per period), MuJoCo's physics step with and without the damping callback."""
+    s = scenario(name, "modal")
+    plant = make_plant(name, s.plant_spec())
+    if name == "exudyn":
+        plant._settings.show.computationTime = True  # the solver's own timer, read after the steps
+    plant.reset(TipLoad())
+    zero = np.zeros(len(s.plant_spec().layout.actuator_x))
+    try:
+        if name == "exudyn":
+            started = time.perf_counter()
+            for _ in range(s.steps):
+                plant.step(zero)
+            period = (time.perf_counter() - started) / s.steps
+            timer = plant._solver.timer
+            parts = {"Jacobian": timer.jacobianODE2, "factorisation": timer.factorization, "right-hand sides": timer.ODE2RHS}
+            return (f"{name:>7} modal plant alone, per {s.control_period * 1e6:g} us period: {period * 1e6:.0f} us, of which "
+                    + ", ".join(f"{k} {v / s.steps * 1e6:.0f} us" for k, v in parts.items()) + " (Exudyn's solver timer)")
+        m, d, steps = plant.model, plant.data, s.steps * plant.substeps
+        per_step = {}
+        for label, context in (("with", plant._calls), ("without", calls._UNDAMPED)):
+            with context:
+                started = time.perf_counter()
+                mujoco.mj_step(m, d, steps)
+                per_step[label] = (time.perf_counter() - started) / steps
+        return (f"{name:>7} physics step {per_step['without'] * 1e6:.2f} us, the damping callback "
+                f"{(per_step['with'] - per_step['without']) * 1e6:.2f} us more ({plant.substeps} steps per period)")
+    finally:
+        plant.close()
+
+
 def main(names: list[str]) -> None:
     print(f"closed loop and plant alone, scheme 1, 2 %, {DURATION:g} s, best of {REPEAT} interleaved [s per simulated s]")
     with threadpool_limits(limits=1, user_api="blas"):
@@ -104,6 +139,7 @@ def main(names: list[str]) -> None:
             if "tendons" in laws:
                 print(f"{name:>7} tendon form / passive-force form, modal closed loop: "
                       f"{best['tendons', 'loop'] / best['modal', 'loop']:.2f}")
+            print(where_time_goes(name))
             print(f"{name:>7} ({time.perf_counter() - started:.0f} s)")
 
 

@@ -256,6 +256,5 @@ def check_finite(plant: str, time: float, deflection: np.ndarray, bound: float) 
     if all(map(float(bound).__ge__, map(abs, np.asarray(deflection).ravel().tolist()))):
         return
     peak = np.abs(deflection).max()
-    if not peak <= bound:
-        reason = "non-finite state" if not np.isfinite(peak) else f"deflection {peak:.3g} m beyond the bound {bound:g} m"
-        raise PlantDiverged(plant, time, reason)
+    reason = "non-finite state" if not np.isfinite(peak) else f"deflection {peak:.3g} m beyond the bound {bound:g} m"
+    raise PlantDiverged(plant, time, reason)

@@ -197,3 +197,15 @@ def test_tip_deflection_start(cls, deflection):
     assert plant.tip_deflection(plant.state) == pytest.approx(deflection, rel=1e-9)
     np.testing.assert_allclose(plant.state, plant.initial_state(TipLoad(1.0)) * deflection / plant.tip_deflection(
         plant.initial_state(TipLoad(1.0))), rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("bad, reason", [([0.1, np.nan], "non-finite state"), ([np.inf, 0.0], "non-finite state"),
+                                         ([0.0, -np.inf], "non-finite state"), ([0.2, -0.6], "deflection 0.6 m beyond"),
+                                         ([[0.0], [0.51]], "deflection 0.51 m beyond")])
+def test_the_divergence_check_catches_nan_inf_and_either_sign_beyond_the_bound(bad, reason):
+    """protocol.check_finite's fast path (Python floats) lets through only finite values within the bound."""
+    from plants.protocol import PlantDiverged, check_finite
+
+    check_finite("fe", 0.1, np.array([0.5, -0.5, 0.0]), 0.5)  # the bound itself passes
+    with pytest.raises(PlantDiverged, match=reason):
+        check_finite("fe", 0.1, np.array(bad), 0.5)

@@ -148,7 +148,9 @@ def analyse(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str,
     """The robustness payload of one plant (scenario.plant): see the README's `robust` section.
     ``submitted``: margin_calls already submitted to ``runner`` (the plants' work overlaps, so only
     the whole command's wall time means anything: robust.json's top-level wall_s)."""
-    results = runner.gather(submitted or runner.submit(margin_calls(scenario, schemes, parameters, cache)))
+    if submitted is None:
+        submitted = runner.submit(margin_calls(scenario, schemes, parameters, cache))
+    results = runner.gather(submitted)
     nominal, per_parameter = results[0], dict(zip(parameters, results[1:]))
     out = {"plant": scenario.plant, "schemes": {}}
     stable = [s for s in schemes if nominal[s]["stable"]]

@@ -189,9 +189,8 @@ def _figure_loop(out: Path, loops: dict, scheme: str, damping: float) -> Path | 
     circle = shown(np.exp(1j * np.linspace(0, 2 * np.pi, 361)))
     nyquist.plot(circle.real, circle.imag, color="grey", lw=0.6, ls="--")
     if logarithmic:
-        nyquist.set_title("Nyquist, radius log10(1 + |L|) (o: -1; dashed: |L| = 1); each undamped resonance\n"
-                          "is a straight line through infinity, so the encirclements of -1 are not defined: "
-                          "sigma gives the verdict", fontsize=9)
+        nyquist.set_title("Nyquist, radius log10(1 + |L|) (o: -1; dashed: |L| = 1);\neach undamped resonance is a straight "
+                          "line through infinity,\nso the encirclements of -1 are not defined: sigma gives the verdict", fontsize=9)
         nyquist.set_xlabel("Re L, radius log10(1 + |L|)")
         nyquist.set_ylabel("Im L, radius log10(1 + |L|)")
         top = np.log10(1 + reach) * 1.05
