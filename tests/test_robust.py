@@ -83,6 +83,22 @@ def test_delay_margin_of_a_one_mode_loop_against_its_phase():
     assert found == pytest.approx(expected, rel=5 * (w_c * period) ** 2 + 1e-9)
 
 
+@pytest.mark.parametrize("delay_periods", [0.0, 2.0, 2.3])
+def test_a_loops_spectrum_depends_on_the_gains_product_only(delay_periods):
+    """What the bench's memo rests on (one loop per gain product): with feedthrough and a delay queue,
+    (actuator 2.0, sensor 0.7) and (1.4, 1.0) are one spectrum, and the bench returns one point for both."""
+    A, B, C, _, _ = one_mode()
+    rng = np.random.default_rng(3)
+    model = StateSpace(0.5 * rng.standard_normal((3, 3)) / 3, rng.standard_normal((3, 1)), rng.standard_normal((1, 3)), np.array([[0.8]]))
+    controller = SimpleNamespace(linear=lambda: model)
+    hold = delayed_hold(A, B, T, delay_periods * T)
+    spectra = [np.sort_complex(np.linalg.eigvals(delayed_loop(hold, C, controller, a, s))) for a, s in ((2.0, 0.7), (1.4, 1.0))]
+    assert np.allclose(*spectra, rtol=0, atol=1e-13)
+    bench = Bench(Scenario(), ("rotating",))
+    trial = {"delay": delay_periods * T}
+    assert bench.evaluate(trial | {"actuator_gain": 2.0, "sensor_gain": 0.7}) == bench.evaluate(trial | {"actuator_gain": 1.4})
+
+
 def test_fractional_delay_joins_the_whole_periods_continuously():
     """The modified hold at f -> 0 and f -> T is the plain hold with d and d + 1 whole periods."""
     A, B, C, controller, _ = one_mode(gain=50.0)

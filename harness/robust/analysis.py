@@ -13,7 +13,7 @@ from harness.model.defaults import REFERENCE
 from harness.model.scenario import Scenario
 from harness.robust.bench import Bench, describe_pole, fe_model
 from harness.robust.margins import Margin, margins, relative
-from harness.robust.parameters import normalised
+from harness.robust.parameters import LOOP_GAINS, normalised
 from harness.robust.simulators import TrialCache
 from harness.robust.worst import (
     MAX_SIZE,
@@ -50,10 +50,12 @@ def nominal_task(scenario: Scenario, schemes: tuple[str, ...], cache: str | None
                 for s, p in bench.evaluate({}).items()}
 
 
-def margins_task(scenario: Scenario, schemes: tuple[str, ...], parameter: str, cache: str | None) -> dict[str, Margin]:
+def margins_task(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str, ...], cache: str | None) -> dict:
+    """parameter -> scheme -> Margin; ``parameters`` share one bench (the loop gains: their scans
+    are the same loops)."""
     with threadpool_limits(limits=1, user_api="blas"):
-        bench = _bench(scenario, schemes, cache)
-        return {s: m[parameter] for s, m in margins(bench, (parameter,)).items()}
+        found = margins(_bench(scenario, schemes, cache), parameters)
+        return {p: {s: m[p] for s, m in found.items()} for p in parameters}
 
 
 def scores_task(scenario: Scenario, schemes: tuple[str, ...], names: tuple[str, ...], ranges: dict, level: float,
@@ -181,8 +183,11 @@ def margin_row(scenario: Scenario, m: Margin, ranges: dict) -> dict:
 
 
 def margin_calls(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str, ...], cache: str | None) -> list[tuple]:
-    """analyse's first stage: the nominal verdicts and one margins task per parameter."""
-    return [(nominal_task, scenario, schemes, cache)] + [(margins_task, scenario, schemes, p, cache) for p in parameters]
+    """analyse's first stage: the nominal verdicts and a margins task per parameter (one for both
+    loop gains, whose loops are the same)."""
+    gains = tuple(p for p in parameters if p in LOOP_GAINS)
+    groups = [(p,) for p in parameters if p not in LOOP_GAINS] + ([gains] if gains else [])
+    return [(nominal_task, scenario, schemes, cache)] + [(margins_task, scenario, schemes, g, cache) for g in groups]
 
 
 def analyse(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str, ...], ranges: dict, *,
@@ -194,7 +199,7 @@ def analyse(scenario: Scenario, schemes: tuple[str, ...], parameters: tuple[str,
     if submitted is None:
         submitted = runner.submit(margin_calls(scenario, schemes, parameters, cache))
     results = runner.gather(submitted)
-    nominal, per_parameter = results[0], dict(zip(parameters, results[1:]))
+    nominal, per_parameter = results[0], {p: m for group in results[1:] for p, m in group.items()}
     out = {"plant": scenario.plant, "schemes": {}}
     stable = [s for s in schemes if nominal[s]["stable"]]
     for s in schemes:

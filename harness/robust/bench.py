@@ -4,7 +4,9 @@ A trial is a full set of parameter values. The plant's continuous model (A, B, C
 plant parameters only and is built once per trial (cached): on the FE plant from the harness's own
 builder (harness.sweep.linear.plant_matrices), on a simulator by rebuilding it and taking its own
 linearise()'s continuous physics (a ``model`` callable passed in, e.g. a Dask-backed cache). The
-loop is closed for each scheme's nominal DigitalController through the exact modified hold.
+loop is closed for each scheme's nominal DigitalController through the exact modified hold. A
+loop's spectrum depends on the gains' product only (scaling the controller's state by one gain's
+ratio is a similarity), so each (plant, delay, gain product, scheme) is computed once per bench.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from controllers.scheduling import ScheduledController, controller_for
 from harness.closed_loop.delayed import abscissa_and_pole, delayed_hold, delayed_loop
 from harness.closed_loop.runner import design_for
 from harness.model.scenario import Scenario
-from harness.robust.parameters import PARAMETERS, PLANT_PARAMETERS, perturbed
+from harness.robust.parameters import LOOP_GAINS, PARAMETERS, PLANT_PARAMETERS, perturbed
 from plants.fe_model import natural_frequencies
 
 Model = Callable[[Scenario], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -76,6 +78,7 @@ class Bench:
         self._model = functools.lru_cache(maxsize=cache)(self._build)
         self._model_of = model
         self._hold = functools.lru_cache(maxsize=cache)(self._delayed)
+        self._points: dict[tuple, Point] = {}
         self.evaluations = 0
 
     def _build(self, key: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,12 +96,16 @@ class Bench:
         """Each scheme's loop at the trial (Scenario refuses an impossible value, InputError)."""
         v = self.values(trial)
         key = tuple((name, v[name]) for name in PLANT_PARAMETERS)
-        hold, C = self._hold(key, v["delay"])
+        gain = math.prod(v[g] for g in LOOP_GAINS)
         self.evaluations += 1
         out = {}
         for scheme in schemes or self.schemes:
-            T = delayed_loop(hold, C, self.controllers[scheme], v["actuator_gain"], v["sensor_gain"])
-            out[scheme] = Point(*abscissa_and_pole(T, self.period))
+            loop = (key, v["delay"], gain, scheme)
+            if loop not in self._points:
+                hold, C = self._hold(key, v["delay"])
+                T = delayed_loop(hold, C, self.controllers[scheme], gain)
+                self._points[loop] = Point(*abscissa_and_pole(T, self.period))
+            out[scheme] = self._points[loop]
         return out
 
     def abscissa(self, scheme: str, trial: dict[str, float]) -> float:

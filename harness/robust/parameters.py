@@ -48,6 +48,7 @@ PARAMETERS = {p.name: p for p in (
     Parameter("damping", "", False, "plant material damping ratio", True),
 )}
 PLANT_PARAMETERS = tuple(name for name, p in PARAMETERS.items() if p.plant)
+LOOP_GAINS = ("actuator_gain", "sensor_gain")  # the loop's spectrum depends on their product only
 SEARCH_FACTOR = 10.0  # EI and rho A factors searched in [nominal / 10, nominal * 10]
 SEARCH_GAIN = 1e3  # gains searched over +-60 dB
 SEARCH_DELAY_PERIODS = MAX_DELAY_PERIODS  # delays searched up to 100 control periods
