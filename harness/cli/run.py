@@ -117,6 +117,7 @@ def verdict(stable: bool | None, scenario: Scenario) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from harness.closed_loop.growth import growth_text
     from harness.closed_loop.runner import run_closed_loop
     from harness.output.artifacts import json_text, millimetres, output_dir, run_label, save_arrays, write_json
     from harness.output.recording import write_recording
@@ -140,8 +141,7 @@ def run(args: argparse.Namespace) -> int:
               f"tip RMS {millimetres(summary.tip_rms_first)} mm -> {millimetres(summary.tip_rms_last)} mm, "
               f"peak force {summary.peak_force:.3g} N, {verdict(summary.stable, scenario)}{diverged}; "
               f"{summary.sim_s:.3g} s simulated in {summary.wall_s:.2f} s")
-        growth = ("not resolved by this run" if summary.growth_rate is None
-                  else f"{summary.growth_rate:+.3g} +- {summary.growth_resolution:.2g} 1/s")
+        growth = growth_text(summary.growth_rate, summary.growth_resolution) + (" 1/s" if summary.growth_rate is not None else "")
         linear = ("no linear model: the verdict is time-domain only (divergence, residual-energy growth)"
                   if summary.spectral_abscissa is None else
                   f"spectral abscissa {summary.spectral_abscissa:+.6g} 1/s as integrated, {summary.physics_abscissa:+.6g} 1/s physics")

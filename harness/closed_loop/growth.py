@@ -46,6 +46,12 @@ class Growth:
         return abscissa is not None and self.excess(abscissa) > 1
 
 
+def growth_text(rate: float | None, resolution: float | None) -> str:
+    """A fitted rate as reports print it: with what the run resolves, since a rate below its
+    resolution says nothing (a summary's None: the run resolves none)."""
+    return "unresolved" if rate is None else f"{rate:+.3g} +- {resolution:.2g}"
+
+
 def envelope_growth(time: np.ndarray, energy: np.ndarray, period: float) -> Growth:
     """Fit the envelope growth of ``energy`` (sampled at ``time``) with envelope blocks of ``period`` s."""
     time, energy = np.asarray(time, float), np.asarray(energy, float)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from harness.closed_loop.growth import growth_text
 from harness.output.artifacts import save_figure, write_json, write_text
 from harness.robust.parameters import PARAMETERS
 
@@ -84,15 +85,17 @@ def worst_table(plant_payload: dict) -> list[str]:
     replays = [(s, r["worst_case"]["replay"]) for s, r in plant_payload["schemes"].items()
                if r.get("worst_case") and r["worst_case"].get("replay")]
     if replays:
-        lines += ["Replays (the combination scaled along its ray to a linear abscissa of about 20/duration, run from a tip load):", "",
-                  "| scheme | size | plant | linear abscissa [1/s] | simulated growth [1/s] | diverged | verdict |",
+        lines += ["Replays (the combination scaled along its ray to a linear abscissa of about 20/duration, run from a tip load; "
+                  "the verdict is each plant's own linearisation's, the simulated growth the residual-mode energy's fitted "
+                  "rate with what the run resolves, which says nothing where the rate is within it):", "",
+                  "| scheme | size | plant | linear abscissa [1/s] | simulated growth +- resolved [1/s] | diverged | verdict |",
                   "|---|---|---|---|---|---|---|"]
         for scheme, r in replays:
             for plant, run in r["runs"].items():
                 if "error" in run:
                     lines.append(f"| {scheme} | {r['size']:.4g} | {plant} | - | - | - | {run['error']} |")
                     continue
-                growth = "not resolved" if run["growth_rate"] is None else f"{run['growth_rate']:+.4g}"
+                growth = growth_text(run["growth_rate"], run["growth_resolution"])
                 lines.append(f"| {scheme} | {r['size']:.4g} | {plant} | {run['spectral_abscissa']:+.4g} | {growth} | "
                              f"{run['diverged']} | {'stable' if run['stable'] else 'unstable'}"
                              f"{'; ' + run['note'] if run.get('note') else ''} |")

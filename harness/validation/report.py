@@ -13,6 +13,7 @@ from matplotlib.ticker import NullLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controllers.schemes import DESIGNED_SCHEMES  # noqa: E402
+from harness.closed_loop.growth import growth_text  # noqa: E402
 from harness.model.defaults import REFERENCE  # noqa: E402
 from harness.model.scenario import ALL_SCHEMES  # noqa: E402
 from harness.output.artifacts import fixed_margins, millimetres, save_figure, write_text  # noqa: E402
@@ -285,7 +286,7 @@ def verdicts_section(payload: dict) -> list[str]:
              "| plant | scheme | zeta | stable | sigma integrated | sigma physics | growth | GM up [dB] @ Hz | GM down [dB] "
              "| PM [deg] | 1/max\\|S\\| |", "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in payload["runs"]:
-        growth = "unresolved" if r["growth_rate"] is None else f"{r['growth_rate']:+.3g} +- {r['growth_resolution']:.2g}"
+        growth = growth_text(r["growth_rate"], r["growth_resolution"])
         crossing = _number(None if r["phase_crossover_rad_s"] is None else r["phase_crossover_rad_s"] / (2 * np.pi), ".0f")
         flags = (" (integrator decides)" if r["integrator_decides"] else "") + (" (**simulation disagrees**)"
                                                                                    if r["verdicts_disagree"] else "")
