@@ -1,18 +1,20 @@
-"""Wall time of `python -m harness validate` against the plants' own stepping time.
+"""Wall time of `make validate` (`python -m harness validate --robustness`), as users wait for it.
 
     python benches/bench_validate.py [--quick] [--workers N] [--breakdown]
 
-The ratio is validate's wall time (the command as users run it: start-up, every run, recordings,
-report) over the sum, across its runs, of the bare plant-stepping time (bench_harness.bare: the
-linear plants' recurrence, the simulators' plant.step with zero force), divided by the cores it
-uses. Goal: at most 1.3. The bare times are measured here, one plant at a time, on one core.
-Printed beside it: the same wall over the runs' own wall times (validation.json's wall_s: the
-closed loops with their harness) per core, which leaves out the closed loop's cost over the bare
-plant and keeps start-up, job set-up, recordings and report. --breakdown adds the CPU seconds of
-validate's writes after the runs (recordings, arrays, each kind of report figure), timed one by
-one in this process, and the stage table of the robustness section (`robust --plant PLANTS`, run
-here on its default workers): per stage its tasks, when its first started and its last ended
-(seconds from the command's start) and their CPU seconds summed; "idle" is the cores' time no task
+The command is run twice in one fresh folder: first with the simulators' trial cache cold (a
+fresh clone's first run), then again (a rerun after a change to a study: the cache warm). Goal:
+at most 30 s on the quiet 2-core machine. Printed beside it, for its runs (every plant x scheme x
+damping): the sum of their bare plant-stepping times (bench_harness.bare: the linear plants'
+recurrence, the simulators' plant.step with zero force; measured here, one plant at a time, on
+one core), the least CPU time the runs can take, and of their own wall times (validation.json's
+wall_s: the closed loops with their harness). --breakdown adds the CPU seconds of validate's
+writes after the runs (recordings, arrays, each kind of report figure), timed one by one in this
+process, and the stage table of the robustness section (`robust --plant PLANTS`, run here on its
+default workers, its trial cache cold): per stage its tasks, when its first started and its last
+ended (seconds from the command's start), their CPU seconds summed, and the loops' eigenvalue
+problems they solved with those problems' CPU seconds (the searches fix how many: a scan point,
+a Brent step, a direction, a sample point each one per scheme); "idle" is the cores' time no task
 used between the first task's start and the last one's end."""
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from harness.parallel import machine_cores  # noqa: E402
 from harness.validation.run import DEFAULT_PLANTS  # noqa: E402
 from plants.registry import make_plant  # noqa: E402
 
-GOAL = 1.3
+GOAL = 30.0  # s, make validate on the quiet 2-core machine
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -59,22 +61,18 @@ def bare_total(duration: float) -> float:
     return total
 
 
-def validate_wall(quick: bool, workers: int) -> tuple[float, float]:
-    """(validate's wall s, its runs' own wall times summed)."""
+def validate_walls(quick: bool, workers: int) -> tuple[float, float, float]:
+    """(the first run's wall s, the rerun's, the rerun's runs' own wall times summed)."""
     with tempfile.TemporaryDirectory() as out:
-        command = [sys.executable, "-m", "harness", "validate", "--out", out, "--workers", str(workers)] + (["--quick"] if quick else [])
-        started = time.perf_counter()
-        subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        wall = time.perf_counter() - started
+        command = [sys.executable, "-m", "harness", "validate", "--robustness", "--out", out, "--workers", str(workers)] \
+            + (["--quick"] if quick else [])
+        walls = []
+        for _ in range(2):
+            started = time.perf_counter()
+            subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - started)
         runs = json.loads((Path(out) / "validation.json").read_text())["runs"]
-        return wall, sum(run["wall_s"] for run in runs)
-
-
-def measure(quick: bool = False, workers: int | None = None) -> tuple[float, float, float, int]:
-    """(validate wall s, its runs' wall s summed, summed bare stepping s, cores used)."""
-    workers = workers or machine_cores()
-    wall, runs = validate_wall(quick, workers)
-    return wall, runs, bare_total(QUICK_DURATION if quick else DURATION), workers
+        return walls[0], walls[1], sum(run["wall_s"] for run in runs)
 
 
 def writes_breakdown(quick: bool) -> dict[str, float]:
@@ -105,12 +103,30 @@ STAGES = ("nominal_task", "margins_task", "scores_task", "worst_task", "sample_t
 
 
 def _timed(task):
-    """The task, returning (its result, name, start, end, CPU s): run in the workers (pickled by value from here)."""
+    """The task, returning (its result, name, start, end, CPU s, the loops' eigenvalue problems it
+    solved (harness.robust.bench's abscissa_and_pole), their CPU s): run in the workers (pickled by
+    value from here; each worker a single-threaded process)."""
 
     def timed(*args):
+        from harness.robust import bench
+
+        solve, loops = bench.abscissa_and_pole, [0, 0.0]
+
+        def counted(T, period):
+            cpu = time.process_time()
+            try:
+                return solve(T, period)
+            finally:
+                loops[0] += 1
+                loops[1] += time.process_time() - cpu
+
+        bench.abscissa_and_pole = counted
         started, cpu = time.time(), time.process_time()
-        result = task(*args)
-        return result, task.__name__, started, time.time(), time.process_time() - cpu
+        try:
+            result = task(*args)
+        finally:
+            bench.abscissa_and_pole = solve
+        return result, task.__name__, started, time.time(), time.process_time() - cpu, *loops
 
     return timed
 
@@ -129,7 +145,7 @@ def robust_breakdown(plants: list[str]) -> tuple[float, list[tuple]]:
     def gathered(self, submitted):
         out = []
         for value in gather(self, submitted):
-            if isinstance(value, tuple) and len(value) == 5 and value[1] in STAGES:
+            if isinstance(value, tuple) and len(value) == 7 and value[1] in STAGES:
                 records.append(value[1:])
                 value = value[0]
             out.append(value)
@@ -148,7 +164,8 @@ def robust_breakdown(plants: list[str]) -> tuple[float, list[tuple]]:
         mine = [r for r in records if r[0] == stage]
         if mine:
             rows.append((stage.removesuffix("_task"), len(mine), min(r[1] for r in mine) - started,
-                         max(r[2] for r in mine) - started, sum(r[3] for r in mine)))
+                         max(r[2] for r in mine) - started, sum(r[3] for r in mine), sum(r[4] for r in mine),
+                         sum(r[5] for r in mine)))
     return wall, rows
 
 
@@ -159,9 +176,13 @@ def print_robust_breakdown(plants: list[str]) -> None:
     busy = sum(r[4] for r in rows)
     print(f"robust --plant {' '.join(plants)}: {wall:.1f} s wall on {cores} core(s); tasks from {first:.1f} s to {last:.1f} s, "
           f"{busy:.1f} CPU s, idle {cores * (last - first) - busy:.1f} core-s; after the tasks {wall - last:.1f} s")
-    print(f"{'stage':<12} {'tasks':>5} {'from [s]':>9} {'to [s]':>8} {'CPU [s]':>8}")
-    for stage, tasks, begin, end, cpu in rows:
-        print(f"{stage:<12} {tasks:>5} {begin:>9.1f} {end:>8.1f} {cpu:>8.1f}")
+    print(f"{'stage':<12} {'tasks':>5} {'from [s]':>9} {'to [s]':>8} {'CPU [s]':>8} {'loops':>6} {'their CPU [s]':>13}")
+    for stage, tasks, begin, end, cpu, loops, loops_cpu in rows:
+        print(f"{stage:<12} {tasks:>5} {begin:>9.1f} {end:>8.1f} {cpu:>8.1f} {loops:>6} {loops_cpu:>13.1f}")
+    loops, loops_cpu = sum(r[5] for r in rows), sum(r[6] for r in rows)
+    if loops:
+        print(f"loops' eigenvalue problems: {loops}, {loops_cpu:.1f} CPU s ({1e3 * loops_cpu / loops:.1f} ms each), "
+              f"{loops_cpu / cores:.1f} s on {cores} core(s) however they are packed")
 
 
 def main() -> None:
@@ -177,11 +198,13 @@ def main() -> None:
     if args.robust_only:
         print_robust_breakdown(args.robust_plants)
         return
-    wall, runs, stepping, cores = measure(args.quick, args.workers)
-    ratio = wall / (stepping / cores)
-    print(f"validate{' --quick' if args.quick else ''}: {wall:.1f} s wall on {cores} core(s); bare plant stepping "
-          f"{stepping:.1f} s summed over its runs; ratio {ratio:.2f} (goal <= {GOAL}: {'ok' if ratio <= GOAL else 'MISSED'}); "
-          f"over its runs' own {runs:.1f} s per core: {wall / (runs / cores):.2f}")
+    cores = args.workers or machine_cores()
+    first, rerun, runs = validate_walls(args.quick, cores)
+    stepping = bare_total(QUICK_DURATION if args.quick else DURATION)
+    print(f"make validate (validate --robustness{' --quick' if args.quick else ''}): first run {first:.1f} s, rerun "
+          f"{rerun:.1f} s wall on {cores} core(s) (goal <= {GOAL:g} s: {'ok' if max(first, rerun) <= GOAL else 'MISSED'}); "
+          f"its runs: bare plant stepping {stepping:.1f} s summed ({stepping / cores:.1f} s per core), their own wall "
+          f"{runs:.1f} s summed")
     if args.breakdown:
         seconds = writes_breakdown(args.quick)
         print(f"writes after the runs, CPU s: {sum(seconds.values()):.2f} (" + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()) + ")")
